@@ -1,0 +1,63 @@
+"""coorgrasp-drake: execute planned dexterous grasps with coordinated, tactile-driven MPC.
+
+The engine-independent core (contact mechanics, the balance criterion, the
+approach and grasp MPCs, the baselines) lives here; Drake systems are in
+`coorgrasp_drake.systems`, models in `coorgrasp_drake.models`, and simulations
+(Drake station, MuJoCo harness, benchmarks) in `coorgrasp_drake.sims`.
+"""
+
+from coorgrasp_drake.approach_mpc import ApproachMpc, approach_qp
+from coorgrasp_drake.balance import BalanceCriterion, BalanceResult, balance_metric
+from coorgrasp_drake.config import (
+    ApproachConfig,
+    BaselineConfig,
+    ContactModelConfig,
+    ControllerConfig,
+    GraspConfig,
+    PathConfig,
+    PhaseConfig,
+    SolverConfig,
+    load_controller_config,
+)
+from coorgrasp_drake.conic_qp import ConicQp, QpSolution, SolveStatus
+from coorgrasp_drake.contact import Contact, contact_frame
+from coorgrasp_drake.controllers import (
+    METHODS,
+    Command,
+    Controller,
+    Observation,
+    make_controller,
+)
+from coorgrasp_drake.exceptions import (
+    ConfigError,
+    CoorgraspError,
+    InvalidInput,
+    SolverFailure,
+    UnknownName,
+)
+from coorgrasp_drake.grasp_mpc import GraspMpc, grasp_qp
+from coorgrasp_drake.guiding_path import GuidingPath, prepare_poses
+from coorgrasp_drake.kinematics import GraspKinematics, PlantKinematics
+from coorgrasp_drake.motion_contact import (
+    MotionContactModel,
+    motion_contact_model,
+    motion_contact_stiffness,
+)
+from coorgrasp_drake.phases import GraspPhase, desired_force, next_phase
+from coorgrasp_drake.plan import GraspPlan
+from coorgrasp_drake.robot import HandArmParams
+from coorgrasp_drake.wrench import grasp_matrix, normalized_wrench
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "METHODS", "ApproachConfig", "ApproachMpc", "BalanceCriterion", "BalanceResult",
+    "BaselineConfig", "Command", "ConfigError", "ConicQp", "Contact", "ContactModelConfig",
+    "Controller", "ControllerConfig", "CoorgraspError", "GraspConfig", "GraspKinematics",
+    "GraspMpc", "GraspPhase", "GraspPlan", "GuidingPath", "HandArmParams", "InvalidInput",
+    "MotionContactModel", "Observation", "PathConfig", "PhaseConfig", "PlantKinematics",
+    "QpSolution", "SolveStatus", "SolverConfig", "SolverFailure", "UnknownName",
+    "approach_qp", "balance_metric", "contact_frame", "desired_force", "grasp_matrix",
+    "grasp_qp", "load_controller_config", "make_controller", "motion_contact_model",
+    "motion_contact_stiffness", "next_phase", "normalized_wrench", "prepare_poses",
+]

@@ -1,0 +1,22 @@
+# Named controller presets; load with
+#   load_controller_config(child_name="paper")
+# Every key is optional: missing keys keep the defaults of ControllerConfig.
+
+# The authors' current code (ada-grasp-ctrl), which the defaults follow.
+reference: {}
+
+# The paper's formulation where it differs from the code.
+paper:
+  phase:
+    force_schedule: paper       # F = min(max(sum f, F_prev), F_ub) + dF; F_appr fixed
+  grasp:
+    tangential_model: hard      # full 3-D motion-contact equality in the grasp phase
+    joint_load_weight: 0.0      # not in the paper
+    contact_joint_velocity_factor: 1.0
+  contact_model:
+    kp_clip: 1.0e9              # the paper uses the XML gains unclipped
+
+# Linearized friction pyramid: a pure QP, faster, slightly conservative.
+pyramid:
+  solver:
+    friction_cone: pyramid

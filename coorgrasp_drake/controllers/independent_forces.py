@@ -1,0 +1,52 @@
+"""Independent-forces ablation: ours, except every contact tracks its own equal target.
+
+Same phase logic and approach MPC as ours (reference 4, 'bs3'), with dF =
+F_single / L_g in the approach schedule. While grasping, contact i tracks
+f_d,i = f_i + s ([F_single, 0, 0] - f_i), s = min(alpha_max, 1 / (L - k_wp)),
+with the full 3-D model and no wrench, cone, force-sum or joint-load terms.
+Done when the path is complete and every contact pushes harder than
+F_single (vacuously true with none), or after 1.2 L ticks.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coorgrasp_drake.contact import stacked_forces
+from coorgrasp_drake.controllers.base import Observation
+from coorgrasp_drake.controllers.feedback import force_gain_schedule
+from coorgrasp_drake.controllers.ours import CoorGraspController
+from coorgrasp_drake.grasp_mpc import GraspMpc
+from coorgrasp_drake.phases import force_step
+
+
+class IndependentForcesController(CoorGraspController):
+    name = "independent_forces"
+
+    def _make_grasp_mpc(self) -> GraspMpc:
+        c = self.config
+        return GraspMpc(c.grasp, c.solver, self.robot.num_arm, self.robot.joint_names,
+                        independent=True,
+                        independent_weight=c.baselines.independent_force_weight)
+
+    @property
+    def approach_force_step(self) -> float:
+        return force_step(self.robot.contact_force, self.path.num_grasp)
+
+    @property
+    def max_ticks(self) -> int:
+        return int(self.config.baselines.independent_duration_factor * len(self.path))
+
+    def is_done(self, observation: Observation) -> bool:
+        k = observation.tick
+        firm = all(c.f_C[0] > self.robot.contact_force for c in observation.contacts)
+        return (k >= len(self.path) and firm) or k >= self.max_ticks
+
+    def grasp_tick(self, observation: Observation, q_ref: np.ndarray, force: float):
+        f = stacked_forces(observation.contacts)
+        s = force_gain_schedule(self.path.index(observation.tick), len(self.path),
+                                self.config.baselines.alpha_max)
+        target = np.tile([self.robot.contact_force, 0.0, 0.0], len(observation.contacts))
+        return self.inputs.tick(observation, q_ref, self.state.u_prev, force, freeze_arm=True,
+                                use_palm=False, hand_only_model=self.config.grasp.hand_only_model,
+                                grasp=True, f_target=f + s * (target - f))

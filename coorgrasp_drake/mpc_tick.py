@@ -1,0 +1,180 @@
+"""What both MPCs consume each tick, and the decision-variable layout they share.
+
+Decision variables (paper Sec. IV-B): x = [u (n); f_next (3m); slack], where
+u = q_d,next - q_d is the command step over all joints (arm first) and f_next
+the predicted contact forces in the measured contact frames. The optional
+slack carries the exact (L1) penalty that keeps the force-sum row feasible;
+it is only added when the hard program fails (`solve_mpc`), because the large
+penalty weight slows the interior-point solve by about half.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from coorgrasp_drake.conic_qp import ConicQp, QpSolution, SolveStatus
+from coorgrasp_drake.cost_terms import QuadraticCostBuilder
+from coorgrasp_drake.drake_program import ProgramCache
+
+# Force ranges of the reference (its SLSQP bounds): f_n in [0, 100], f_t in [-50, 50] N.
+FN_MAX = 100.0
+FT_MAX = 50.0
+
+
+@dataclass(frozen=True)
+class VariableLayout:
+    """Index blocks of x for n joints, m contacts and `num_slack` slack variables."""
+
+    n: int
+    m: int
+    num_slack: int = 0
+
+    @property
+    def u(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def f(self) -> slice:
+        return slice(self.n, self.n + 3 * self.m)
+
+    @property
+    def slack(self) -> slice:
+        start = self.n + 3 * self.m
+        return slice(start, start + self.num_slack)
+
+    @property
+    def num_vars(self) -> int:
+        return self.n + 3 * self.m + self.num_slack
+
+    def f_index(self, axis: int) -> np.ndarray:
+        """Indices of one force axis (0 normal, 1 d, 2 e) of every contact."""
+        return self.n + 3 * np.arange(self.m) + axis
+
+    def bounds(self, u_lower: np.ndarray, u_upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lower = np.concatenate([u_lower, np.tile([0.0, -FT_MAX, -FT_MAX], self.m),
+                                np.zeros(self.num_slack)])
+        upper = np.concatenate([u_upper, np.tile([FN_MAX, FT_MAX, FT_MAX], self.m),
+                                np.full(self.num_slack, np.inf)])
+        return lower, upper
+
+    def names(self, joint_names) -> tuple[str, ...]:
+        forces = tuple(f"f{i}_{axis}" for i in range(self.m) for axis in "nde")
+        slacks = tuple(f"slack{i}" for i in range(self.num_slack))
+        return tuple(f"u_{j}" for j in joint_names) + forces + slacks
+
+
+@dataclass(frozen=True, eq=False)
+class MpcTick:
+    """Per-tick numbers, in the robot's joint order and the measured contact frames.
+
+    Attributes:
+        q_d: last command, (n,).
+        q_ref: guiding-path waypoint for the next command, (n,).
+        u_prev: last applied step (acceleration term), (n,).
+        u_lower, u_upper: step bounds: joint limits, speed limit and any frozen joints, (n,).
+        f_meas: measured forces, (3m,) N.
+        J_qd: contact Jacobian at q_d, (3m, n).
+        K_s: motion-contact stiffness for this phase's model, (3m, 3m) N/m.
+        force_target: F: upper bound (approach) or value (grasp) of the normal-force sum, N.
+        G: grasp matrix, (6, 3m) (grasp phase).
+        in_contact: hand joints moving a touching link, (n,) bool (grasp phase).
+        palm: (e0, E) palm error linearization, or None to drop the palm cost.
+        f_target: per-contact force targets, (3m,) N (independent-forces baseline).
+    """
+
+    q_d: np.ndarray
+    q_ref: np.ndarray
+    u_prev: np.ndarray
+    u_lower: np.ndarray
+    u_upper: np.ndarray
+    f_meas: np.ndarray
+    J_qd: np.ndarray
+    K_s: np.ndarray
+    force_target: float
+    G: np.ndarray | None = None
+    in_contact: np.ndarray | None = None
+    palm: tuple[np.ndarray, np.ndarray] | None = None
+    f_target: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return len(self.q_d)
+
+    @property
+    def m(self) -> int:
+        return len(self.f_meas) // 3
+
+
+@dataclass(frozen=True)
+class MpcSolution:
+    """One MPC solve: a finite step u and predicted forces, with its status.
+
+    `u` is the optimizer's step when the solve is accepted, else the raw
+    candidate (check `status` and let the failure policy decide).
+    """
+
+    u: np.ndarray
+    f: np.ndarray
+    status: SolveStatus
+    qp: QpSolution
+    costs: dict
+    force_slack: float
+
+
+def step_bounds(q_d, q_lower, q_upper, v_max, dt, frozen=None) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on u = q_d,next - q_d: joint limits and the speed limit, never empty.
+
+    Both the limit gap and the speed box are clipped to [-v_max dt, v_max dt], so
+    a command that starts outside its limits (the unclipped 3x pre-grasp) moves
+    back at full speed instead of making the program infeasible. Frozen joints
+    get [0, 0].
+    """
+    box = np.asarray(v_max, dtype=float) * dt
+    lower = np.clip(np.asarray(q_lower) - q_d, -box, box)
+    upper = np.clip(np.asarray(q_upper) - q_d, -box, box)
+    if frozen is not None:
+        lower = np.where(frozen, 0.0, lower)
+        upper = np.where(frozen, 0.0, upper)
+    return lower, upper
+
+
+def solution_from_qp(qp_solution: QpSolution, layout: VariableLayout, costs: dict,
+                     relaxed_tol: float = 1e-4) -> MpcSolution:
+    """Split x into (u, f), and mark RELAXED when the force-sum slack had to give."""
+    x = qp_solution.x
+    slack = float(np.sum(np.abs(x[layout.slack]))) if layout.num_slack else 0.0
+    status = qp_solution.status
+    if status is SolveStatus.SOLVED and slack > relaxed_tol:
+        status = SolveStatus.RELAXED
+    return MpcSolution(x[layout.u].copy(), x[layout.f].copy(), status, qp_solution, costs, slack)
+
+
+Builder = Callable[[float], tuple[ConicQp, VariableLayout, QuadraticCostBuilder]]
+
+
+def solve_mpc(build: Builder, programs: ProgramCache, f_meas: np.ndarray,
+              slack_weight: float) -> MpcSolution:
+    """Solve the hard program; if it fails and slack is allowed, the relaxed one.
+
+    `build(slack_weight)` returns the program's arrays; the relaxed solve's time
+    is added to the hard one's, so the reported time is what the tick cost.
+    """
+    qp, layout, cost = build(0.0)
+    solution = programs.solve(qp, _initial_guess(layout, f_meas))
+    if solution.status.ok or slack_weight <= 0:
+        return solution_from_qp(solution, layout, cost.breakdown(solution.x))
+    qp_soft, layout_soft, cost_soft = build(slack_weight)
+    if layout_soft.num_slack == 0:
+        return solution_from_qp(solution, layout, cost.breakdown(solution.x))
+    relaxed = programs.solve(qp_soft, _initial_guess(layout_soft, f_meas))
+    relaxed = dc.replace(relaxed, solve_time=relaxed.solve_time + solution.solve_time)
+    return solution_from_qp(relaxed, layout_soft, cost_soft.breakdown(relaxed.x))
+
+
+def _initial_guess(layout: VariableLayout, f_meas: np.ndarray) -> np.ndarray:
+    """x0 = [0; f_meas; 0], as the reference starts SLSQP (used by warm-startable solvers)."""
+    return np.concatenate([np.zeros(layout.n), f_meas, np.zeros(layout.num_slack)])

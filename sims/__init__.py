@@ -1,0 +1,1 @@
+"""Simulations: the Drake grasp station, episodes, the MuJoCo harness and benchmarks."""

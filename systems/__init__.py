@@ -1,0 +1,1 @@
+"""Drake LeafSystems wrapping the coorgrasp_drake core (one system per module)."""

@@ -1,0 +1,99 @@
+"""Shared fixtures: offline Menagerie, headless matplotlib, and a small test robot."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+
+import numpy as np
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+_SHARED_MENAGERIE = REPO.parent / "shared" / "menagerie"
+if "MENAGERIE_ROOT" not in os.environ and _SHARED_MENAGERIE.is_dir():
+    os.environ["MENAGERIE_ROOT"] = str(_SHARED_MENAGERIE)
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+# A dummy arm (x, y, z slides, x, y, z hinges) carrying a palm and two opposed
+# two-link fingers that curl towards each other: the smallest robot that has
+# every structural feature the controllers rely on (arm + hand columns,
+# several contacts on one chain, palm frame).
+TOY_HAND_MJCF = """
+<mujoco model="toy_hand">
+  <worldbody>
+    <body name="dummy_TransXB">
+      <joint name="dummy_TransXJ" type="slide" axis="1 0 0" range="-1 1"/>
+      <body name="dummy_TransYB">
+        <joint name="dummy_TransYJ" type="slide" axis="0 1 0" range="-1 1"/>
+        <body name="dummy_TransZB">
+          <joint name="dummy_TransZJ" type="slide" axis="0 0 1" range="-1 1"/>
+          <body name="dummy_RotXB">
+            <joint name="dummy_RotXJ" type="hinge" axis="1 0 0" range="-6.283 6.283"/>
+            <body name="dummy_RotYB">
+              <joint name="dummy_RotYJ" type="hinge" axis="0 1 0" range="-6.283 6.283"/>
+              <body name="dummy_RotZB">
+                <joint name="dummy_RotZJ" type="hinge" axis="0 0 1" range="-6.283 6.283"/>
+                <body name="palm" pos="0 0 0.02">
+                  <geom type="box" size="0.04 0.04 0.01" mass="0.1"/>
+                  <body name="left_proximal" pos="0 0.04 -0.01">
+                    <joint name="left_j0" type="hinge" axis="1 0 0" range="-0.5 1.6"/>
+                    <geom type="capsule" fromto="0 0 0 0 0 -0.04" size="0.008" mass="0.02"/>
+                    <body name="left_distal" pos="0 0 -0.04">
+                      <joint name="left_j1" type="hinge" axis="1 0 0" range="-0.5 1.6"/>
+                      <geom type="capsule" fromto="0 0 0 0 0 -0.03" size="0.008" mass="0.02"/>
+                    </body>
+                  </body>
+                  <body name="right_proximal" pos="0 -0.04 -0.01">
+                    <joint name="right_j0" type="hinge" axis="-1 0 0" range="-0.5 1.6"/>
+                    <geom type="capsule" fromto="0 0 0 0 0 -0.04" size="0.008" mass="0.02"/>
+                    <body name="right_distal" pos="0 0 -0.04">
+                      <joint name="right_j1" type="hinge" axis="-1 0 0" range="-0.5 1.6"/>
+                      <geom type="capsule" fromto="0 0 0 0 0 -0.03" size="0.008" mass="0.02"/>
+                    </body>
+                  </body>
+                </body>
+              </body>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+TOY_ARM_JOINTS = ("dummy_TransXJ", "dummy_TransYJ", "dummy_TransZJ",
+                  "dummy_RotXJ", "dummy_RotYJ", "dummy_RotZJ")
+TOY_HAND_JOINTS = ("left_j0", "left_j1", "right_j0", "right_j1")
+TOY_JOINTS = TOY_ARM_JOINTS + TOY_HAND_JOINTS
+
+
+@pytest.fixture(scope="session")
+def toy_plant():
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    Parser(plant).AddModelsFromString(TOY_HAND_MJCF, "xml")
+    plant.Finalize()
+    return plant
+
+
+@pytest.fixture(scope="session")
+def toy_kinematics(toy_plant):
+    from coorgrasp_drake.kinematics import PlantKinematics
+
+    return PlantKinematics(toy_plant, TOY_JOINTS, "palm")
+
+
+@pytest.fixture(scope="session")
+def toy_robot():
+    from coorgrasp_drake.robot import HandArmParams
+
+    n_arm, n_hand = len(TOY_ARM_JOINTS), len(TOY_HAND_JOINTS)
+    return HandArmParams(
+        joint_names=TOY_JOINTS, num_arm=n_arm,
+        q_lower=np.r_[[-1.0] * 3, [-6.283] * 3, [-0.5] * n_hand],
+        q_upper=np.r_[[1.0] * 3, [6.283] * 3, [1.6] * n_hand],
+        kp=np.r_[[10000.0] * 3, [100.0] * 3, [5.0] * n_hand],
+        v_max=np.r_[[0.1] * 3, [0.5] * 3, [0.3] * n_hand],
+        final_force=10.0, contact_force=3.0)
