@@ -17,7 +17,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # A dummy arm (x, y, z slides, x, y, z hinges) carrying a palm and two opposed
 # two-link fingers that curl towards each other: the smallest robot that has
 # every structural feature the controllers rely on (arm + hand columns,
-# several contacts on one chain, palm frame).
+# several contacts on one chain, palm frame). Positive hand angles curl the
+# fingers towards each other.
 TOY_HAND_MJCF = """
 <mujoco model="toy_hand">
   <worldbody>
@@ -36,18 +37,18 @@ TOY_HAND_MJCF = """
                 <body name="palm" pos="0 0 0.02">
                   <geom type="box" size="0.04 0.04 0.01" mass="0.1"/>
                   <body name="left_proximal" pos="0 0.04 -0.01">
-                    <joint name="left_j0" type="hinge" axis="1 0 0" range="-0.5 1.6"/>
+                    <joint name="left_j0" type="hinge" axis="-1 0 0" range="-0.5 1.6"/>
                     <geom type="capsule" fromto="0 0 0 0 0 -0.04" size="0.008" mass="0.02"/>
                     <body name="left_distal" pos="0 0 -0.04">
-                      <joint name="left_j1" type="hinge" axis="1 0 0" range="-0.5 1.6"/>
+                      <joint name="left_j1" type="hinge" axis="-1 0 0" range="-0.5 1.6"/>
                       <geom type="capsule" fromto="0 0 0 0 0 -0.03" size="0.008" mass="0.02"/>
                     </body>
                   </body>
                   <body name="right_proximal" pos="0 -0.04 -0.01">
-                    <joint name="right_j0" type="hinge" axis="-1 0 0" range="-0.5 1.6"/>
+                    <joint name="right_j0" type="hinge" axis="1 0 0" range="-0.5 1.6"/>
                     <geom type="capsule" fromto="0 0 0 0 0 -0.04" size="0.008" mass="0.02"/>
                     <body name="right_distal" pos="0 0 -0.04">
-                      <joint name="right_j1" type="hinge" axis="-1 0 0" range="-0.5 1.6"/>
+                      <joint name="right_j1" type="hinge" axis="1 0 0" range="-0.5 1.6"/>
                       <geom type="capsule" fromto="0 0 0 0 0 -0.03" size="0.008" mass="0.02"/>
                     </body>
                   </body>
