@@ -28,16 +28,15 @@ from coorgrasp_drake.mpc_tick import MpcSolution, MpcTick, VariableLayout, solve
 _REGULARIZATION = 1e-10
 
 
-def common_motion_terms(tick: MpcTick, layout: VariableLayout, hand: np.ndarray,
-                        guide_weights: np.ndarray, velocity_weights: np.ndarray,
+def common_motion_terms(tick: MpcTick, layout: VariableLayout, hand: slice,
+                        guide_weights, velocity_weights,
                         acceleration_weight: float) -> list[Residual]:
     """Guide (hand joints), velocity and acceleration terms, shared by both MPCs."""
-    u = np.arange(layout.n)
+    u = layout.u
     return [
-        Residual.make("guide", hand, np.eye(len(hand)), (tick.q_ref - tick.q_d)[hand],
-                      guide_weights),
-        Residual.make("velocity", u, np.eye(layout.n), np.zeros(layout.n), velocity_weights),
-        Residual.make("acceleration", u, np.eye(layout.n), tick.u_prev, acceleration_weight),
+        Residual.make("guide", hand, None, (tick.q_ref - tick.q_d)[hand], guide_weights),
+        Residual.make("velocity", u, None, np.zeros(layout.n), velocity_weights),
+        Residual.make("acceleration", u, None, tick.u_prev, acceleration_weight),
     ]
 
 
@@ -45,8 +44,7 @@ def model_rows(tick: MpcTick, layout: VariableLayout,
                rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Equality rows f_next[r] - (K_s J u)[r] = f_meas[r] for the force components `rows`."""
     A = np.zeros((len(rows), layout.num_vars))
-    KJ = tick.K_s @ tick.J_qd
-    A[:, layout.u] = -KJ[rows]
+    A[:, layout.u] = -tick.KJ[rows]
     A[np.arange(len(rows)), layout.n + rows] = 1.0
     return A, tick.f_meas[rows]
 
@@ -57,27 +55,27 @@ def approach_qp(tick: MpcTick, config: ApproachConfig, num_arm: int, slack_weigh
     """The approach program of this tick as arrays (no Drake)."""
     n, m = tick.n, tick.m
     layout = VariableLayout(n, m, 1 if (m and slack_weight > 0) else 0)
-    hand = np.arange(num_arm, n)
+    hand = slice(num_arm, n)
     cost = QuadraticCostBuilder(layout.num_vars)
-    for term in common_motion_terms(tick, layout, hand, np.full(len(hand), config.guide_weight),
-                                    np.full(n, config.velocity_weight),
+    for term in common_motion_terms(tick, layout, hand, config.guide_weight,
+                                    config.velocity_weight,
                                     config.acceleration_weight):
         cost.add(term)
-    u = np.arange(n)
+    u = layout.u
     if tick.palm is not None:
         e0, E = tick.palm
         cost.add(Residual.make("palm", u, E, -e0, np.asarray(config.palm_weights)))
     if m:
         cost.add(Residual.make("tangential_motion", u, tick.J_qd, np.zeros(3 * m),
                                np.tile([0.0, 1.0, 1.0], m) * config.tangential_motion_weight))
-        cost.H[layout.f, layout.f] += _REGULARIZATION * np.eye(3 * m)
+        cost.add_ridge(layout.f, _REGULARIZATION)
     cost.c[layout.slack] += slack_weight
 
     rows = np.arange(3 * m) if config.tangential_model else 3 * np.arange(m)
     A_eq, b_eq = model_rows(tick, layout, rows)
     A_in = np.zeros((1 if m else 0, layout.num_vars))
     if m:
-        A_in[0, layout.f_index(0)] = 1.0
+        A_in[0, layout.f_normal] = 1.0
         A_in[0, layout.slack] = -1.0
     x_lb, x_ub = layout.bounds(tick.u_lower, tick.u_upper)
     qp = ConicQp(

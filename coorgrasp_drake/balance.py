@@ -58,8 +58,8 @@ def balance_qp(contacts: Sequence[Contact], mu: float, friction_cone: str = "soc
     n = 3 * m
     G = grasp_matrix(contacts)
     cost = QuadraticCostBuilder(n)
-    cost.add(Residual.make("wrench", np.arange(n), G, np.zeros(6), 1.0))
-    cost.add_regularization(1e-12)
+    cost.add(Residual.make("wrench", slice(0, n), G, np.zeros(6), 1.0))
+    cost.add_ridge(slice(0, n), 1e-12)
     A_eq = np.zeros((1, n))
     A_eq[0, 0::3] = 1.0
     x_lb = np.tile([0.0, -_FT_MAX, -_FT_MAX], m)

@@ -90,16 +90,16 @@ class ConicQp:
 
     def violation(self, x: np.ndarray) -> float:
         """Largest violation of any constraint at x (0 when feasible)."""
-        worst = 0.0
+        parts = [self.x_lb - x, x - self.x_ub]
         if len(self.b_eq):
-            worst = max(worst, float(np.max(np.abs(self.A_eq @ x - self.b_eq))))
+            parts.append(np.abs(self.A_eq @ x - self.b_eq))
         if len(self.lb_in):
             Ax = self.A_in @ x
-            worst = max(worst, float(np.max(np.maximum(self.lb_in - Ax, Ax - self.ub_in))))
-        worst = max(worst, float(np.max(np.maximum(self.x_lb - x, x - self.x_ub), initial=0.0)))
-        for k in self.cone_starts:
-            worst = max(worst, float(np.hypot(x[k + 1], x[k + 2]) - self.mu * x[k]))
-        return max(worst, 0.0)
+            parts += [self.lb_in - Ax, Ax - self.ub_in]
+        if self.cone_starts:
+            k = np.asarray(self.cone_starts)
+            parts.append(np.hypot(x[k + 1], x[k + 2]) - self.mu * x[k])
+        return max(float(np.max(np.concatenate(parts))), 0.0)
 
 
 class SolveStatus(enum.Enum):
@@ -133,9 +133,10 @@ class QpSolution:
         return bool(np.all(np.isfinite(self.x)))
 
 
-def classify(qp: ConicQp, x: np.ndarray, solver_says_success: bool) -> tuple[SolveStatus, float]:
+def classify(qp: ConicQp, x: np.ndarray, solver_says_success: bool,
+             finite: bool | None = None) -> tuple[SolveStatus, float]:
     """Apply the acceptance rule: success and every constraint within tolerance."""
-    if not np.all(np.isfinite(x)):
+    if not (np.all(np.isfinite(x)) if finite is None else finite):
         return SolveStatus.FAILED, float("inf")
     violation = qp.violation(x)
     if not solver_says_success:

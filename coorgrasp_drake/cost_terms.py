@@ -8,7 +8,9 @@ independent force tracking) has the form
 
 so one `Residual` type carries them all, contributes (H, c) to the program's
 single quadratic cost, and evaluates its own value for the per-term cost
-breakdown that every solve reports.
+breakdown that every solve reports. `A = None` means the identity (the
+guide, velocity and acceleration terms), which skips the matrix products:
+assembly runs every tick and is timed with the solve.
 """
 
 from __future__ import annotations
@@ -25,27 +27,32 @@ class Residual:
     """w-weighted || A x[cols] - b ||^2 (named, for diagnostics)."""
 
     name: str
-    cols: np.ndarray  # indices into x
-    A: np.ndarray  # (r, len(cols))
+    cols: slice | np.ndarray  # indices into x (a slice when contiguous)
+    A: np.ndarray | None  # (r, len(cols)), or None for the identity
     b: np.ndarray  # (r,)
     w: np.ndarray  # (r,) non-negative row weights
 
     @staticmethod
     def make(name: str, cols, A, b, w) -> Residual:
-        cols = np.asarray(cols, dtype=int)
-        A = np.atleast_2d(np.asarray(A, dtype=float))
+        """Build a term; `cols` is a slice (fast path) or an index array."""
         b = np.asarray(b, dtype=float).reshape(-1)
-        w = np.broadcast_to(np.asarray(w, dtype=float), b.shape).copy()
-        if A.shape != (len(b), len(cols)):
-            raise InvalidInput(
-                f"cost term {name!r}: A must be ({len(b)}, {len(cols)}), got {A.shape}"
-            )
-        if np.any(w < 0.0) or not np.all(np.isfinite(w)):
-            raise InvalidInput(f"cost term {name!r}: weights must be finite and >= 0")
+        w = np.full(len(b), float(w)) if np.ndim(w) == 0 else np.asarray(w, dtype=float)
+        width = len(range(*cols.indices(1 << 30))) if isinstance(cols, slice) else len(cols)
+        if A is not None and A.shape != (len(b), width):
+            raise InvalidInput(f"cost term {name!r}: A must be {(len(b), width)}, got {A.shape}")
+        if (A is None and len(b) != width) or w.shape != b.shape:
+            raise InvalidInput(f"cost term {name!r}: needs one weight per row and, for an "
+                               f"identity term, len(b) == {width}")
         return Residual(name, cols, A, b, w)
 
+    def check_weights(self) -> None:
+        """Weights must be finite and >= 0 (checked by tests and on user-made terms)."""
+        if np.any(self.w < 0.0) or not np.all(np.isfinite(self.w)):
+            raise InvalidInput(f"cost term {self.name!r}: weights must be finite and >= 0")
+
     def value(self, x: np.ndarray) -> float:
-        r = self.A @ x[self.cols] - self.b
+        z = x[self.cols]
+        r = (z if self.A is None else self.A @ z) - self.b
         return float(r @ (self.w * r))
 
 
@@ -59,18 +66,31 @@ class QuadraticCostBuilder:
         self.terms: list[Residual] = []
 
     def add(self, term: Residual) -> None:
-        if not np.any(term.w):
-            return
-        Aw = term.A * term.w[:, None]
-        ix = np.ix_(term.cols, term.cols)
-        self.H[ix] += 2.0 * term.A.T @ Aw
-        self.c[term.cols] -= 2.0 * Aw.T @ term.b
-        self.constant += float(term.b @ (term.w * term.b))
+        wb = term.w * term.b
+        cols = term.cols
+        block = self.H[cols, cols] if isinstance(cols, slice) else None
+        if term.A is None:
+            if block is None:
+                self.H[cols, cols] += 2.0 * term.w
+            else:
+                diagonal = np.arange(len(term.b))
+                block[diagonal, diagonal] += 2.0 * term.w
+            self.c[cols] -= 2.0 * wb
+        else:
+            AtW = term.A.T * term.w
+            if block is None:
+                self.H[np.ix_(cols, cols)] += 2.0 * AtW @ term.A
+            else:
+                block += 2.0 * AtW @ term.A
+            self.c[cols] -= 2.0 * AtW @ term.b
+        self.constant += float(term.b @ wb)
         self.terms.append(term)
 
-    def add_regularization(self, weight: float) -> None:
-        """A tiny Tikhonov term that makes the optimum unique (not reported)."""
-        self.H[np.diag_indices_from(self.H)] += 2.0 * weight
+    def add_ridge(self, cols: slice, weight: float) -> None:
+        """weight * |x[cols]|^2, not reported: makes the optimum unique where x is free."""
+        block = self.H[cols, cols]
+        diagonal = np.arange(len(block))
+        block[diagonal, diagonal] += 2.0 * weight
 
     def breakdown(self, x: np.ndarray) -> dict[str, float]:
         out: dict[str, float] = {}

@@ -123,20 +123,14 @@ class DrakeConicProgram:
         start = time.perf_counter()
         self.update(qp)
         result = self.solver.Solve(self.prog, x0, self.options)
-        x = np.asarray(result.GetSolution(self.x), dtype=float)
+        x = np.array(result.get_x_val(), dtype=float)  # variables were created in order
         elapsed = time.perf_counter() - start
-        if np.all(np.isfinite(x)):
+        finite = bool(np.all(np.isfinite(x)))
+        if finite:
             x = np.clip(x, qp.x_lb, qp.x_ub)  # interior-point iterates sit 1e-9 off bounds
-        status, violation = classify(qp, x, result.is_success())
-        return QpSolution(
-            x=x,
-            status=status,
-            solver=self.solver_name,
-            solver_status=result.get_solution_result().name,
-            cost=qp.cost(x) if np.all(np.isfinite(x)) else float("nan"),
-            violation=violation,
-            solve_time=elapsed,
-        )
+        status, violation = classify(qp, x, result.is_success(), finite)
+        return QpSolution(x, status, self.solver_name, result.get_solution_result().name,
+                          qp.cost(x) if finite else float("nan"), violation, elapsed)
 
 
 class ProgramCache:

@@ -11,6 +11,7 @@ penalty weight slows the interior-point solve by about half.
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -50,6 +51,11 @@ class VariableLayout:
     def num_vars(self) -> int:
         return self.n + 3 * self.m + self.num_slack
 
+    @property
+    def f_normal(self) -> slice:
+        """Normal components of every contact's force."""
+        return slice(self.n, self.n + 3 * self.m, 3)
+
     def f_index(self, axis: int) -> np.ndarray:
         """Indices of one force axis (0 normal, 1 d, 2 e) of every contact."""
         return self.n + 3 * np.arange(self.m) + axis
@@ -62,9 +68,7 @@ class VariableLayout:
         return lower, upper
 
     def names(self, joint_names) -> tuple[str, ...]:
-        forces = tuple(f"f{i}_{axis}" for i in range(self.m) for axis in "nde")
-        slacks = tuple(f"slack{i}" for i in range(self.num_slack))
-        return tuple(f"u_{j}" for j in joint_names) + forces + slacks
+        return _variable_names(self.m, self.num_slack, tuple(joint_names))
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,6 +108,11 @@ class MpcTick:
     def n(self) -> int:
         return len(self.q_d)
 
+    @functools.cached_property
+    def KJ(self) -> np.ndarray:
+        """K_s J(q_d), (3m, n): predicted force change per unit command step."""
+        return self.K_s @ self.J_qd
+
     @property
     def m(self) -> int:
         return len(self.f_meas) // 3
@@ -123,6 +132,13 @@ class MpcSolution:
     qp: QpSolution
     costs: dict
     force_slack: float
+
+
+@functools.lru_cache(maxsize=256)
+def _variable_names(m: int, num_slack: int, joint_names: tuple[str, ...]) -> tuple[str, ...]:
+    forces = tuple(f"f{i}_{axis}" for i in range(m) for axis in "nde")
+    slacks = tuple(f"slack{i}" for i in range(num_slack))
+    return tuple(f"u_{j}" for j in joint_names) + forces + slacks
 
 
 def step_bounds(q_d, q_lower, q_upper, v_max, dt, frozen=None) -> tuple[np.ndarray, np.ndarray]:
