@@ -36,6 +36,7 @@ from coorgrasp_drake.config import ApproachConfig, GraspConfig
 from coorgrasp_drake.conic_qp import ConicQp, SolveStatus
 from coorgrasp_drake.drake_program import ProgramCache
 from coorgrasp_drake.grasp_mpc import grasp_qp
+from coorgrasp_drake.runtime import single_threaded_blas
 from coorgrasp_drake.slsqp import solve_slsqp
 from coorgrasp_drake.synthetic import SyntheticGrasp
 
@@ -138,6 +139,7 @@ def main():
     parser.add_argument("--quick", action="store_true", help="20 ticks per sequence")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    single_threaded_blas()
     ticks_per_case = 20 if args.quick else args.ticks
     reference = TightClarabel()
     rows: list[Row] = []
@@ -184,13 +186,16 @@ def print_table(rows, build_times, ticks):
                   f"| {row.failures}/{len(row.times)} |")
     print(f"\nProgram build (first tick, Clarabel): median "
           f"{1e3 * statistics.median(build_times):.2f} ms, max {1e3 * max(build_times):.2f} ms.")
-    grasp = [r for r in rows if r.program == "grasp" and r.method == "drake"]
-    worst = max(r.median_ms for r in grasp)
-    speedups = [by_case[(r.hand, r.program, r.contacts)]["slsqp"].median_ms / r.median_ms
-                for r in grasp]
-    print(f"Grasp MPC (drake): worst median {worst:.3f} ms (target <= 1 ms), "
-          f"speedup over SLSQP {min(speedups):.1f}x to {max(speedups):.1f}x (target >= 15x).")
-
+    for program in ("approach", "grasp"):
+        ours = [r for r in rows if r.program == program and r.method == "drake"]
+        worst = max(r.median_ms for r in ours)
+        paper = [by_case[(r.hand, r.program, r.contacts)]["slsqp"].median_ms / r.median_ms
+                 for r in ours]
+        matched = [by_case[(r.hand, r.program, r.contacts)]["slsqp-1e-10"].median_ms
+                   / r.median_ms for r in ours]
+        print(f"{program} MPC (drake): worst median {worst:.3f} ms (target <= 1 ms); faster than "
+              f"SLSQP by {min(paper):.1f}x-{max(paper):.1f}x at the paper's ftol 1e-6 and by "
+              f"{min(matched):.1f}x-{max(matched):.1f}x at matched accuracy (target >= 15x).")
 
 if __name__ == "__main__":
     main()
