@@ -51,6 +51,7 @@ class GuidingPath:
     num_approach: int  # L_a: waypoints from pre-grasp to grasp
     num_grasp: int  # L_g: waypoints from grasp to squeeze
     dt: float
+    start: np.ndarray  # the prepared pre-grasp, the command before the first tick
 
     @staticmethod
     def from_poses(poses: PreparedPoses, config: PathConfig) -> GuidingPath:
@@ -63,7 +64,7 @@ class GuidingPath:
         first = np.linspace(poses.q_start, poses.q_grasp, num_approach + 1)[1:]
         second = np.linspace(poses.q_grasp, poses.q_squeeze, num_grasp + 1)[1:]
         return GuidingPath(np.vstack([first, second]), num_approach, num_grasp,
-                           1.0 / config.control_rate)
+                           1.0 / config.control_rate, poses.q_start.copy())
 
     def __len__(self) -> int:
         return len(self.waypoints)

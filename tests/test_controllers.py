@@ -58,7 +58,7 @@ def test_feedback_law_matches_a_hand_computation(toy_robot, toy_kinematics):
     # left finger joints touch: pure force control; the right finger tracks the path
     expected[6:8] += alpha * (J[:, 6:8].T @ error) / 5.0
     expected[8:] = controller.path.target(k)[8:]
-    expected[:6] = controller.q_arm
+    expected[:6] = controller.path.start[:6]
     assert np.allclose(command.q_d, expected)
     assert controller.step(Observation(q_d, q_d, [], 48, toy_kinematics)).finished
 
@@ -84,6 +84,7 @@ def test_ours_grasps_with_balanced_forces_up_to_the_final_force(toy_robot, toy_k
     phases = [c.phase for c in commands]
     first_grasp = phases.index(GraspPhase.GRASP)
     assert all(p == GraspPhase.APPROACH for p in phases[:first_grasp])
+    assert phases[-1] == GraspPhase.LIFT
     for command, observation in zip(commands[:first_grasp], observations, strict=False):
         assert observation.normal_force_sum <= 0.2 + 0.3  # gentle while approaching
         assert command.status is SolveStatus.SOLVED

@@ -19,9 +19,9 @@ from coorgrasp_drake.config import ControllerConfig
 from coorgrasp_drake.contact import stacked_forces
 from coorgrasp_drake.controllers.base import Command, Observation
 from coorgrasp_drake.controllers.mpc_inputs import MpcInputs
-from coorgrasp_drake.guiding_path import GuidingPath, prepare_poses
-from coorgrasp_drake.phases import GraspPhase
-from coorgrasp_drake.plan import GraspPlan
+from coorgrasp_drake.controllers.phased import PhasedController, Supervision
+from coorgrasp_drake.guiding_path import GuidingPath
+from coorgrasp_drake.phases import GraspPhase, PhaseState
 from coorgrasp_drake.robot import HandArmParams
 
 
@@ -30,48 +30,37 @@ def force_gain_schedule(tick_index: int, path_length: int, alpha_max: float) -> 
     return min(alpha_max, 1.0 / (path_length - tick_index))
 
 
-class FeedbackController:
+class FeedbackController(PhasedController):
     name = "feedback"
 
     def __init__(self, robot: HandArmParams, config: ControllerConfig | None = None):
-        self.robot = robot
-        self.config = (config or ControllerConfig()).validate()
+        super().__init__(robot, config)
         self.inputs = MpcInputs(robot, self.config)
-        self.path: GuidingPath | None = None
-        self.q_arm: np.ndarray | None = None
 
-    @property
-    def max_ticks(self) -> int:
-        return int(self.config.baselines.feedback_duration_factor * len(self.path))
+    def max_ticks(self, path: GuidingPath) -> int:
+        return int(self.config.baselines.feedback_duration_factor * len(path))
 
-    def reset(self, plan: GraspPlan) -> np.ndarray:
-        poses = prepare_poses(plan, self.robot, self.config.path)
-        self.path = GuidingPath.from_poses(poses, self.config.path)
-        self.q_arm = poses.q_start[self.robot.arm].copy()
-        return poses.q_start.copy()
+    def supervise(self, state: PhaseState, observation: Observation, path: GuidingPath
+                  ) -> tuple[Supervision, PhaseState]:
+        finished = observation.tick >= self.max_ticks(path)
+        phase = GraspPhase.GRASP if observation.contacts else GraspPhase.APPROACH
+        return (Supervision(GraspPhase.LIFT if finished else phase, finished=finished),
+                PhaseState(phase, state.desired_force, finished))
 
-    def step(self, observation: Observation) -> Command:
-        if self.path is None:
-            raise RuntimeError("call reset(plan) before step()")
-        k = observation.tick
-        has_contact = bool(observation.contacts)
-        phase = GraspPhase.GRASP if has_contact else GraspPhase.APPROACH
-        if k >= self.max_ticks:
-            return Command(observation.q_d.copy(), phase, finished=True)
+    def command(self, supervision: Supervision, observation: Observation, path: GuidingPath,
+                u_prev: np.ndarray) -> Command:
         robot = self.robot
         hand = robot.hand
+        k = observation.tick
         q_d = observation.q_d.copy()
-        q_ref = self.path.target(k)
         J_q, _ = self.inputs.jacobians(observation)
         in_contact = self.inputs.in_contact_joints(J_q)[hand]
-        q_h = q_d[hand]
-        update = np.where(in_contact, 0.0, q_ref[hand] - q_h)
-        if has_contact:
-            alpha = force_gain_schedule(self.path.index(k), len(self.path),
-                                        self.config.baselines.alpha_max)
+        update = np.where(in_contact, 0.0, path.target(k)[hand] - q_d[hand])
+        if observation.contacts:
+            alpha = force_gain_schedule(path.index(k), len(path), self.config.baselines.alpha_max)
             f_d = np.tile([robot.contact_force, 0.0, 0.0], len(observation.contacts))
             error = f_d - stacked_forces(observation.contacts)
             update = update + alpha * (J_q[:, hand].T @ error) / robot.kp[hand]
-        q_d[hand] = q_h + update
-        q_d[robot.arm] = self.q_arm
-        return Command(q_d, phase)
+        q_d[hand] += update
+        q_d[robot.arm] = path.start[robot.arm]
+        return Command(q_d, supervision.phase)

@@ -17,6 +17,8 @@ from coorgrasp_drake.controllers.base import Observation
 from coorgrasp_drake.controllers.feedback import force_gain_schedule
 from coorgrasp_drake.controllers.ours import CoorGraspController
 from coorgrasp_drake.grasp_mpc import GraspMpc
+from coorgrasp_drake.guiding_path import GuidingPath
+from coorgrasp_drake.mpc_tick import MpcTick
 from coorgrasp_drake.phases import force_step
 
 
@@ -29,24 +31,21 @@ class IndependentForcesController(CoorGraspController):
                         independent=True,
                         independent_weight=c.baselines.independent_force_weight)
 
-    @property
-    def approach_force_step(self) -> float:
-        return force_step(self.robot.contact_force, self.path.num_grasp)
+    def approach_force_step(self, path: GuidingPath) -> float:
+        return force_step(self.robot.contact_force, path.num_grasp)
 
-    @property
-    def max_ticks(self) -> int:
-        return int(self.config.baselines.independent_duration_factor * len(self.path))
+    def max_ticks(self, path: GuidingPath) -> int:
+        return int(self.config.baselines.independent_duration_factor * len(path))
 
-    def is_done(self, observation: Observation) -> bool:
-        k = observation.tick
-        firm = all(c.f_C[0] > self.robot.contact_force for c in observation.contacts)
-        return (k >= len(self.path) and firm) or k >= self.max_ticks
+    def is_firm(self, observation: Observation) -> bool:
+        return all(c.f_C[0] > self.robot.contact_force for c in observation.contacts)
 
-    def grasp_tick(self, observation: Observation, q_ref: np.ndarray, force: float):
+    def grasp_tick(self, observation: Observation, q_ref: np.ndarray, u_prev: np.ndarray,
+                   force: float, path: GuidingPath) -> MpcTick:
         f = stacked_forces(observation.contacts)
-        s = force_gain_schedule(self.path.index(observation.tick), len(self.path),
+        s = force_gain_schedule(path.index(observation.tick), len(path),
                                 self.config.baselines.alpha_max)
         target = np.tile([self.robot.contact_force, 0.0, 0.0], len(observation.contacts))
-        return self.inputs.tick(observation, q_ref, self.state.u_prev, force, freeze_arm=True,
+        return self.inputs.tick(observation, q_ref, u_prev, force, freeze_arm=True,
                                 use_palm=False, hand_only_model=self.config.grasp.hand_only_model,
                                 grasp=True, f_target=f + s * (target - f))

@@ -8,32 +8,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from coorgrasp_drake.config import ControllerConfig
 from coorgrasp_drake.controllers.base import Command, Observation
-from coorgrasp_drake.guiding_path import GuidingPath, prepare_poses
-from coorgrasp_drake.phases import GraspPhase
-from coorgrasp_drake.plan import GraspPlan
-from coorgrasp_drake.robot import HandArmParams
+from coorgrasp_drake.controllers.phased import PhasedController, Supervision
+from coorgrasp_drake.guiding_path import GuidingPath
+from coorgrasp_drake.phases import GraspPhase, PhaseState
 
 
-class OpenLoopController:
+class OpenLoopController(PhasedController):
     name = "open_loop"
 
-    def __init__(self, robot: HandArmParams, config: ControllerConfig | None = None):
-        self.robot = robot
-        self.config = (config or ControllerConfig()).validate()
-        self.path: GuidingPath | None = None
-
-    def reset(self, plan: GraspPlan) -> np.ndarray:
-        poses = prepare_poses(plan, self.robot, self.config.path)
-        self.path = GuidingPath.from_poses(poses, self.config.path)
-        return poses.q_start.copy()
-
-    def step(self, observation: Observation) -> Command:
-        if self.path is None:
-            raise RuntimeError("call reset(plan) before step()")
+    def supervise(self, state: PhaseState, observation: Observation, path: GuidingPath
+                  ) -> tuple[Supervision, PhaseState]:
         k = observation.tick
-        phase = GraspPhase.APPROACH if k < self.path.num_approach else GraspPhase.GRASP
-        if k >= len(self.path):
-            return Command(observation.q_d.copy(), phase, finished=True)
-        return Command(self.path.target(k).copy(), phase)
+        finished = k >= len(path)
+        phase = GraspPhase.APPROACH if k < path.num_approach else GraspPhase.GRASP
+        return (Supervision(GraspPhase.LIFT if finished else phase, finished=finished),
+                PhaseState(phase, state.desired_force, finished))
+
+    def command(self, supervision: Supervision, observation: Observation, path: GuidingPath,
+                u_prev: np.ndarray) -> Command:
+        return Command(path.target(observation.tick).copy(), supervision.phase)

@@ -17,29 +17,21 @@ from coorgrasp_drake.balance import BalanceCriterion
 from coorgrasp_drake.config import ControllerConfig
 from coorgrasp_drake.controllers.base import Command, Observation
 from coorgrasp_drake.controllers.mpc_inputs import MpcInputs
+from coorgrasp_drake.controllers.phased import PhasedController, Supervision
 from coorgrasp_drake.grasp_mpc import GraspMpc
-from coorgrasp_drake.guiding_path import GuidingPath, prepare_poses
+from coorgrasp_drake.guiding_path import GuidingPath
+from coorgrasp_drake.mpc_tick import MpcTick
 from coorgrasp_drake.phases import GraspPhase, PhaseState, desired_force, force_step, next_phase
-from coorgrasp_drake.plan import GraspPlan
 from coorgrasp_drake.robot import HandArmParams
 
 
-@dc.dataclass
-class MpcControllerState:
-    """Everything that changes between ticks (kept in the Context by the Drake systems)."""
-
-    phase: PhaseState
-    u_prev: np.ndarray
-
-
-class CoorGraspController:
-    """The paper's method ('ours'); `arm_motion=False` in the config gives 'no_arm'."""
+class CoorGraspController(PhasedController):
+    """The paper's method ('ours'); `approach.arm_motion: false` gives 'no_arm'."""
 
     name = "ours"
 
     def __init__(self, robot: HandArmParams, config: ControllerConfig | None = None):
-        self.robot = robot
-        self.config = (config or ControllerConfig()).validate()
+        super().__init__(robot, config)
         c = self.config
         self.inputs = MpcInputs(robot, c)
         self.criterion = BalanceCriterion(
@@ -48,77 +40,62 @@ class CoorGraspController:
             solver=c.solver.name)
         self.approach = ApproachMpc(c.approach, c.solver, robot.num_arm, robot.joint_names)
         self.grasp = self._make_grasp_mpc()
-        self.path: GuidingPath | None = None
-        self.state: MpcControllerState | None = None
 
     def _make_grasp_mpc(self) -> GraspMpc:
         c = self.config
         return GraspMpc(c.grasp, c.solver, self.robot.num_arm, self.robot.joint_names)
 
-    # -- schedule ------------------------------------------------------------
-    @property
-    def approach_force_step(self) -> float:
+    # -- schedule (overridden by the independent-forces baseline) -----------------
+    def approach_force_step(self, path: GuidingPath) -> float:
         """dF of the approach schedule, N per tick."""
-        return force_step(self.robot.final_force, self.path.num_grasp)
+        return force_step(self.robot.final_force, path.num_grasp)
 
-    @property
-    def grasp_force_step(self) -> float:
-        return force_step(self.robot.final_force, self.path.num_grasp)
+    def grasp_force_step(self, path: GuidingPath) -> float:
+        return force_step(self.robot.final_force, path.num_grasp)
 
-    @property
-    def max_ticks(self) -> int:
-        return int(self.config.phase.max_duration_factor * len(self.path))
+    def max_ticks(self, path: GuidingPath) -> int:
+        return int(self.config.phase.max_duration_factor * len(path))
 
-    def is_done(self, observation: Observation) -> bool:
-        """Firm grip after the path, or the hard limit (checked before acting)."""
+    def is_firm(self, observation: Observation) -> bool:
+        """Grip firm enough to lift: sum of normal forces above F_ub."""
+        return observation.normal_force_sum > self.robot.final_force
+
+    # -- PhasedController -------------------------------------------------------
+    def supervise(self, state: PhaseState, observation: Observation, path: GuidingPath
+                  ) -> tuple[Supervision, PhaseState]:
         k = observation.tick
-        firm = observation.normal_force_sum > self.robot.final_force
-        return (k >= len(self.path) and firm) or k >= self.max_ticks
-
-    # -- Controller ----------------------------------------------------------
-    def reset(self, plan: GraspPlan) -> np.ndarray:
-        poses = prepare_poses(plan, self.robot, self.config.path)
-        self.path = GuidingPath.from_poses(poses, self.config.path)
-        self.state = MpcControllerState(
-            PhaseState(GraspPhase.APPROACH, self.config.phase.approach_force),
-            np.zeros(self.robot.num_joints))
-        return poses.q_start.copy()
-
-    def step(self, observation: Observation) -> Command:
-        if self.path is None or self.state is None:
-            raise RuntimeError("call reset(plan) before step()")
-        state = self.state
-        k = observation.tick
-        f_sum = observation.normal_force_sum
         balance = self.criterion.evaluate(observation.contacts)
-        phase = next_phase(state.phase.phase, balance.metric, k, len(self.path),
-                           self.config.phase)
-        step_size = self.approach_force_step if phase == GraspPhase.APPROACH \
-            else self.grasp_force_step
-        F = desired_force(phase, f_sum, state.phase.desired_force, self.robot.final_force,
-                          step_size, self.config.phase)
-        if self.is_done(observation):
-            self.state = dc.replace(state, phase=PhaseState(phase, F, True))
-            return Command(observation.q_d.copy(), phase, True, F, balance.metric,
-                           balance_time=balance.solve_time)
-        q_ref = self.path.target(k)
-        if phase == GraspPhase.APPROACH:
+        phase = next_phase(state.phase, balance.metric, k, len(path), self.config.phase)
+        step = (self.approach_force_step if phase == GraspPhase.APPROACH
+                else self.grasp_force_step)(path)
+        force = desired_force(phase, observation.normal_force_sum, state.desired_force,
+                              self.robot.final_force, step, self.config.phase)
+        finished = (k >= len(path) and self.is_firm(observation)) or k >= self.max_ticks(path)
+        supervision = Supervision(GraspPhase.LIFT if finished else phase, force, balance.metric,
+                                  balance.solve_time, finished)
+        return supervision, PhaseState(phase, force, finished)
+
+    def command(self, supervision: Supervision, observation: Observation, path: GuidingPath,
+                u_prev: np.ndarray) -> Command:
+        q_ref = path.target(observation.tick)
+        if supervision.phase == GraspPhase.APPROACH:
             arm = self.config.approach.arm_motion
-            tick = self.inputs.tick(observation, q_ref, state.u_prev, F, freeze_arm=not arm,
-                                    use_palm=arm, hand_only_model=False)
+            tick = self.inputs.tick(observation, q_ref, u_prev, supervision.desired_force,
+                                    freeze_arm=not arm, use_palm=arm, hand_only_model=False)
             solution = self.approach.solve(tick)
             program = "approach"
         else:
-            tick = self.grasp_tick(observation, q_ref, F)
+            tick = self.grasp_tick(observation, q_ref, u_prev, supervision.desired_force, path)
             solution = self.grasp.solve(tick)
             program = "grasp"
         u = self.inputs.apply_policy(solution, tick, program)
-        self.state = MpcControllerState(PhaseState(phase, F, False), u)
-        return Command(observation.q_d + u, phase, False, F, balance.metric, solution.status,
-                       solution.qp.solve_time, balance.solve_time, solution.f, solution.costs)
+        return Command(observation.q_d + u, supervision.phase, False, supervision.desired_force,
+                       supervision.balance, solution.status, solution.qp.solve_time,
+                       supervision.balance_time, solution.f, solution.costs)
 
-    def grasp_tick(self, observation: Observation, q_ref: np.ndarray, force: float):
-        return self.inputs.tick(observation, q_ref, self.state.u_prev, force, freeze_arm=True,
+    def grasp_tick(self, observation: Observation, q_ref: np.ndarray, u_prev: np.ndarray,
+                   force: float, path: GuidingPath) -> MpcTick:
+        return self.inputs.tick(observation, q_ref, u_prev, force, freeze_arm=True,
                                 use_palm=False, hand_only_model=self.config.grasp.hand_only_model,
                                 grasp=True)
 
