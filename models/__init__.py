@@ -1,0 +1,48 @@
+"""Hand-arm models: hands on the paper's 6-DoF dummy arm, for MuJoCo and Drake alike.
+
+Typical use::
+
+    from coorgrasp_drake.models import assemble_hand, add_hand_to_plant, hand_arm_params
+
+    hand = assemble_hand("shadow")          # or "allegro", "leap", "builtin", a spec path
+    hand.mj_model                           # MuJoCo model (robot only)
+    robot = add_hand_to_plant(plant, hand)  # Drake: flat MJCF, PD gains, MuJoCo's filters
+    params = hand_arm_params(hand)          # coorgrasp_drake.robot.HandArmParams
+
+Hands are described by `HandSpec` YAML files (models/hands/*.yaml): a source
+MJCF (MuJoCo Menagerie via `mujoco_menagerie`, offline from `MENAGERIE_ROOT`, or
+any file), the mount pose on the arm, gains, limits, palm, fingertips, sensing
+set and grasp forces. Generated files (flat Drake MJCF, OBJ meshes) go to the
+user cache (`COORGRASP_CACHE_DIR`, default ~/.cache/coorgrasp_drake).
+"""
+
+from coorgrasp_drake.models.assembled_hand import AssembledHand
+from coorgrasp_drake.models.assembly import assemble_hand
+from coorgrasp_drake.models.cache import cache_dir
+from coorgrasp_drake.models.collision_filter import allowed_geom_pairs, can_collide
+from coorgrasp_drake.models.drake_plant import add_hand_to_plant
+from coorgrasp_drake.models.dummy_arm import ARM_AXES, arm_body_names, arm_joint_names
+from coorgrasp_drake.models.hand_arm_params import hand_arm_params
+from coorgrasp_drake.models.hand_spec import (
+    ActuatorSpec,
+    ArmSpec,
+    HandSpec,
+    JointOverrides,
+    MenagerieSource,
+    Mount,
+    hand_names,
+    load_hand_spec,
+)
+from coorgrasp_drake.models.reference_models import (
+    REFERENCE_MODEL_FILES,
+    assemble_reference_model,
+    reference_model_path,
+)
+
+__all__ = [
+    "ARM_AXES", "REFERENCE_MODEL_FILES", "ActuatorSpec", "ArmSpec", "AssembledHand",
+    "HandSpec", "JointOverrides", "MenagerieSource", "Mount", "add_hand_to_plant",
+    "allowed_geom_pairs", "arm_body_names", "arm_joint_names", "assemble_hand",
+    "assemble_reference_model", "cache_dir", "can_collide", "hand_arm_params", "hand_names",
+    "load_hand_spec", "reference_model_path",
+]

@@ -1,0 +1,16 @@
+# The built-in hand (models/builtin_hand.xml): a palm box and three capsule fingers, two on one
+# side opposing a thumb, 7 joints, no external files. It grasps a ~6 cm box or cylinder from
+# above with the arm's hinges at zero. Forces are chosen for a 0.1 kg object (not from the paper).
+name: builtin
+description: built-in primitive three-finger hand on the 6-DoF dummy arm
+mjcf: ../builtin_hand.xml
+root_body: palm
+mount: {pos: [0.0, 0.0, 0.0], quat: [1.0, 0.0, 0.0, 0.0]}
+prefix: ""
+palm_body: palm
+fingertip_bodies: [f1_distal, f2_distal, th_distal]
+sensing: all_links
+actuators: {kp: 5.0, force_limit: 2.0, ctrl_limited: true}
+hand_v_max: 0.3
+final_force: 8.0
+contact_force: 3.0
