@@ -60,3 +60,12 @@ class SolverFailure(CoorgraspError, RuntimeError):
             "the episode running"
         )
         super().__init__(msg)
+
+
+class MissingPlan(CoorgraspError, RuntimeError):
+    """A controller was run before it was given a grasp plan."""
+
+    def __init__(self):
+        super().__init__(
+            "the controller has no grasp plan: call SetGraspPlan(diagram, root_context, plan) "
+            "or pass plan= to MakeGraspController (Python controllers: reset(plan)) first")

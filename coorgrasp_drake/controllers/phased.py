@@ -17,6 +17,7 @@ import numpy as np
 
 from coorgrasp_drake.config import ControllerConfig
 from coorgrasp_drake.controllers.base import Command, Observation
+from coorgrasp_drake.exceptions import MissingPlan
 from coorgrasp_drake.guiding_path import GuidingPath, prepare_poses
 from coorgrasp_drake.phases import GraspPhase, PhaseState
 from coorgrasp_drake.plan import GraspPlan
@@ -81,7 +82,7 @@ class PhasedController(abc.ABC):
 
     def step(self, observation: Observation) -> Command:
         if self.path is None:
-            raise RuntimeError("call reset(plan) before step()")
+            raise MissingPlan()
         supervision, self.phase_state = self.supervise(self.phase_state, observation, self.path)
         if supervision.finished:
             return finished_command(observation, supervision)

@@ -1,0 +1,30 @@
+"""When each stage of a control tick runs inside a Drake diagram.
+
+All stages of tick k happen at k T plus a small offset, in order: supervisor
+(1), phase commands (2), lift sequencer (3), command interpolator (4). Offsets
+are `spacing` apart and stay below the plant's time step, so every stage of a
+tick sees the same plant state (the one after the plant's update at k T) and
+each reads the previous stage's fresh result, as the reference's loop does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+SUPERVISE, COMMAND, LIFT, INTERPOLATE = 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class ControlClock:
+    period: float  # s, control period T
+    spacing: float = 2e-4  # s between stages; 4 spacings must stay below the plant step
+
+    def offset(self, stage: int) -> float:
+        return stage * self.spacing
+
+    def tick(self, time: float) -> int:
+        """Control tick at `time` (any stage of it)."""
+        return int((time + 0.5 * self.spacing) // self.period)
+
+    def tick_start(self, time: float) -> float:
+        return self.tick(time) * self.period

@@ -1,0 +1,135 @@
+"""MakeGraspController: any method's controller as one Drake Diagram with named ports.
+
+    inputs                      systems (stage order)              outputs
+    contacts          -->  GuidingPathSource                 -->  desired_position (n)
+    measured_position -->  PhaseSupervisor                   -->  last_command (n)
+                           ApproachMpc, GraspMpc (or one     -->  supervision, phase,
+                             baseline command system)              desired_force, finished
+                           PortSwitch -> LiftSequencer       -->  lifting, done
+                           -> CommandInterpolator            -->  <phase>_status
+
+The diagram knows nothing about the plant it drives: feed it measured joint
+positions and contacts in the controller's joint order (`robot.joint_names`)
+and send `desired_position` to joint PD controllers; a simulated station, a
+real robot or another plant all fit. Set the plan with `SetGraspPlan`.
+"""
+
+from __future__ import annotations
+
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+from pydrake.systems.primitives import PortSwitch
+
+from coorgrasp_drake.controllers.feedback import FeedbackController
+from coorgrasp_drake.controllers.open_loop import OpenLoopController
+from coorgrasp_drake.controllers.ours import CoorGraspController
+from coorgrasp_drake.controllers.phased import PhasedController
+from coorgrasp_drake.execution import LiftConfig
+from coorgrasp_drake.guiding_path import GuidingPath
+from coorgrasp_drake.phases import GraspPhase
+from coorgrasp_drake.plan import GraspPlan
+from coorgrasp_drake.systems.approach_mpc import ApproachMpc
+from coorgrasp_drake.systems.baseline_commands import BOTH_PHASES, FeedbackCommand, OpenLoopCommand
+from coorgrasp_drake.systems.command_interpolator import CommandInterpolator
+from coorgrasp_drake.systems.control_clock import ControlClock
+from coorgrasp_drake.systems.grasp_mpc import GraspMpc
+from coorgrasp_drake.systems.guiding_path_source import GuidingPathSource
+from coorgrasp_drake.systems.lift_sequencer import LiftSequencer
+from coorgrasp_drake.systems.phase_command import PhaseCommand
+from coorgrasp_drake.systems.phase_supervisor import PhaseSupervisor
+
+PATH_SOURCE = "guiding_path"
+
+
+def MakeGraspController(controller: PhasedController, kinematics=None, *,
+                        plan: GraspPlan | None = None, lift: LiftConfig | None = None,
+                        lift_joint: int = 2, substeps: int = 5, stage_spacing: float = 2e-4,
+                        name: str = "grasp_controller") -> Diagram:
+    """The controller sub-diagram of `controller` (any method of coorgrasp_drake.controllers).
+
+    Args:
+        kinematics: GraspKinematics for the MPCs and the feedback law (None for open loop).
+        plan: the grasp to execute; or set it later with `SetGraspPlan`.
+        lift: lift after the grasp (default 0.2 m in 2 s on joint `lift_joint`).
+        substeps: stairs per control period of the plant-rate targets.
+        stage_spacing: s between the stages of a tick; 4 x spacing must be below
+            the plant's time step.
+    """
+    n = controller.robot.num_joints
+    clock = ControlClock(controller.config.dt, stage_spacing)
+    builder = DiagramBuilder()
+    path = builder.AddNamedSystem(PATH_SOURCE, GuidingPathSource(controller, clock, plan))
+    commands = _command_systems(builder, controller, clock, kinematics)
+    switch, selector = None, None
+    if len(commands) > 1:
+        switch = builder.AddNamedSystem("phase_switch", PortSwitch(n))
+        ports = {phase: switch.DeclareInputPort(phase.name.lower()) for phase in commands}
+        for phase, port in ports.items():
+            builder.Connect(commands[phase].command_port, port)
+        selector = {phase: port.get_index() for phase, port in ports.items()}
+    supervisor = builder.AddNamedSystem("phase_supervisor",
+                                        PhaseSupervisor(controller, clock, kinematics, selector))
+    lift_system = builder.AddNamedSystem("lift_sequencer",
+                                         LiftSequencer(n, lift_joint, clock, lift))
+    interpolator = builder.AddNamedSystem("command_interpolator",
+                                          CommandInterpolator(n, clock, substeps))
+
+    builder.ExportInput(supervisor.inputs.contacts, "contacts")
+    builder.ExportInput(supervisor.inputs.measured_position, "measured_position")
+    stages = [supervisor, *commands.values()]
+    for system in stages:
+        builder.Connect(path.path_port, system.inputs.path)
+        builder.Connect(interpolator.last_command_port, system.inputs.last_command)
+        if system is not supervisor:
+            builder.ConnectInput("contacts", system.inputs.contacts)
+            builder.ConnectInput("measured_position", system.inputs.measured_position)
+            builder.Connect(interpolator.last_step_port, system.last_step_port)
+            builder.Connect(supervisor.supervision_port, system.supervision_port)
+    builder.Connect(path.path_port, interpolator.path_port)
+    if switch is None:
+        (command,) = commands.values()
+        builder.Connect(command.command_port, lift_system.command_port)
+    else:
+        builder.Connect(supervisor.selector_port, switch.get_port_selector_input_port())
+        builder.Connect(switch.get_output_port(), lift_system.command_port)
+    builder.Connect(interpolator.last_command_port, lift_system.last_command_port)
+    builder.Connect(supervisor.supervision_port, lift_system.supervision_port)
+    builder.Connect(lift_system.output_port, interpolator.command_port)
+
+    builder.ExportOutput(interpolator.desired_position_port, "desired_position")
+    builder.ExportOutput(interpolator.last_command_port, "last_command")
+    for port in ("supervision", "phase", "desired_force", "finished"):
+        builder.ExportOutput(supervisor.GetOutputPort(port), port)
+    builder.ExportOutput(lift_system.lifting_port, "lifting")
+    builder.ExportOutput(lift_system.done_port, "done")
+    for phase, system in commands.items():
+        label = "command" if phase is None else phase.name.lower()
+        builder.ExportOutput(system.status_port, f"{label}_status")
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram
+
+
+def _command_systems(builder: DiagramBuilder, controller: PhasedController, clock: ControlClock,
+                     kinematics) -> dict:
+    """Phase -> command system (key None: one system for every phase)."""
+    if isinstance(controller, CoorGraspController):
+        return {
+            GraspPhase.APPROACH: builder.AddNamedSystem(
+                "approach_mpc", ApproachMpc(controller, clock, kinematics)),
+            GraspPhase.GRASP: builder.AddNamedSystem(
+                "grasp_mpc", GraspMpc(controller, clock, kinematics)),
+        }
+    if isinstance(controller, OpenLoopController):
+        system = OpenLoopCommand(controller, clock, kinematics)
+    elif isinstance(controller, FeedbackController):
+        system = FeedbackCommand(controller, clock, kinematics)
+    else:
+        system = PhaseCommand(controller, BOTH_PHASES, clock, kinematics)
+    return {None: builder.AddNamedSystem("command", system)}
+
+
+def SetGraspPlan(controller_diagram: Diagram, root_context: Context, plan: GraspPlan
+                 ) -> GuidingPath:
+    """Set the plan of a MakeGraspController diagram; `root_context` is the simulated root's."""
+    source = controller_diagram.GetSubsystemByName(PATH_SOURCE)
+    return source.SetPlan(source.GetMyMutableContextFromRoot(root_context), plan)

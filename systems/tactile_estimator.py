@@ -1,0 +1,120 @@
+"""TactileEstimator: the plant's contact results as the controller's contact set.
+
+Every hydroelastic contact surface and every point pair between a sensing body
+and the object becomes one `Contact`: the surface centroid (or contact point),
+the normal into the object (area-weighted face normals for a surface), a
+right-handed frame [n, d, e], the force *on the object* in that frame, and the
+robot body's name. Contacts are sorted by (body, geometry names), so the order
+is deterministic. Optional noise adds N(0, (scale |f|)^2) per axis, drawn from
+a generator seeded by (seed, tick): reproducible, and the same at every stage
+of a tick. The seed and scale are numeric parameters of the Context.
+
+No solve happens here, so the contacts are an output computed from the
+contact-results input (the consumers sample it at their ticks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import SceneGraph
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterIndex
+
+from coorgrasp_drake.contact import Contact, contact_frame
+from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.systems.control_clock import ControlClock
+
+_MIN_FORCE = 1e-9  # N: surfaces with no force (touching, not pressing) are not contacts
+
+
+class TactileEstimator(LeafSystem):
+    """Input port: contact_results. Output port: contacts (tuple of Contact).
+
+    Args:
+        plant, scene_graph: the finalized station plant and its SceneGraph.
+        object_body: name of the object body (in `object_instance` if given).
+        sensing_bodies: robot bodies that sense touch.
+        clock: the control clock (noise is drawn once per tick).
+        noise_scale, seed: defaults of the numeric parameters.
+    """
+
+    def __init__(self, plant: MultibodyPlant, scene_graph: SceneGraph, object_body,
+                 sensing_bodies: Iterable, clock: ControlClock, *, noise_scale: float = 0.0,
+                 seed: int = 0):
+        super().__init__()
+        self._clock = clock
+        inspector = scene_graph.model_inspector()
+        self._object_geometries = set(plant.GetCollisionGeometriesForBody(object_body))
+        if not self._object_geometries:
+            raise InvalidInput(f"object body {object_body.name()!r} has no collision geometry")
+        self._sensing: dict = {}  # robot GeometryId -> (body name, geometry name)
+        for body in sensing_bodies:
+            for geometry in plant.GetCollisionGeometriesForBody(body):
+                self._sensing[geometry] = (body.name(), inspector.GetName(geometry))
+        self._object_names = {g: inspector.GetName(g) for g in self._object_geometries}
+        self.contact_results_port = self.DeclareAbstractInputPort(
+            "contact_results", AbstractValue.Make(ContactResults()))
+        self._params = NumericParameterIndex(
+            self.DeclareNumericParameter(BasicVector([noise_scale, float(seed)])))
+        self.contacts_port = self.DeclareAbstractOutputPort(
+            "contacts", lambda: AbstractValue.Make(()), self._calc_contacts,
+            prerequisites_of_calc={self.contact_results_port.ticket(),
+                                   self.numeric_parameter_ticket(self._params),
+                                   self.time_ticket()})
+
+    def SetNoise(self, context, scale: float, seed: int) -> None:
+        """Noise std = scale * |f| per axis, from generator (seed, tick)."""
+        if scale < 0:
+            raise InvalidInput(f"tactile noise scale must be >= 0, got {scale}")
+        context.get_mutable_numeric_parameter(self._params).SetFromVector([scale, float(seed)])
+
+    def _calc_contacts(self, context, output):
+        results: ContactResults = self.contact_results_port.Eval(context)
+        found = []  # (sort key, p_W, n_W, f_W, body)
+        for i in range(results.num_hydroelastic_contacts()):
+            info = results.hydroelastic_contact_info(i)
+            surface = info.contact_surface()
+            m, n = surface.id_M(), surface.id_N()
+            if m in self._sensing and n in self._object_geometries:
+                robot, obj, into_object, on_object = m, n, -1.0, -1.0
+            elif n in self._sensing and m in self._object_geometries:
+                robot, obj, into_object, on_object = n, m, 1.0, 1.0
+            else:
+                continue
+            # Face normals point out of N into M; F_Ac_W acts on M's body at the centroid.
+            areas = np.array([surface.area(f) for f in range(surface.num_faces())])
+            normals = np.array([surface.face_normal(f) for f in range(surface.num_faces())])
+            normal = into_object * (areas @ normals)
+            force = on_object * info.F_Ac_W().translational()
+            found.append(((*self._sensing[robot], self._object_names[obj]), surface.centroid(),
+                          normal, force, self._sensing[robot][0]))
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            pair = info.point_pair()
+            a, b = pair.id_A, pair.id_B
+            # nhat_BA_W points from B into A; contact_force() acts on body B.
+            if a in self._sensing and b in self._object_geometries:
+                robot, obj, normal, force = a, b, -pair.nhat_BA_W, info.contact_force()
+            elif b in self._sensing and a in self._object_geometries:
+                robot, obj, normal, force = b, a, pair.nhat_BA_W, -info.contact_force()
+            else:
+                continue
+            found.append(((*self._sensing[robot], self._object_names[obj]), info.contact_point(),
+                          normal, force, self._sensing[robot][0]))
+        found.sort(key=lambda item: item[0])
+        scale, seed = context.get_numeric_parameter(self._params).get_value()
+        rng = np.random.default_rng([int(seed), self._clock.tick(context.get_time())]) \
+            if scale > 0 else None
+        contacts = []
+        for _, p_W, n_W, f_W, body in found:
+            if np.linalg.norm(n_W) < 1e-12 or np.linalg.norm(f_W) < _MIN_FORCE:
+                continue
+            R_WC = contact_frame(n_W)
+            f_C = R_WC.T @ f_W
+            if rng is not None:
+                f_C = f_C + rng.normal(0.0, scale * np.linalg.norm(f_C), 3)
+            contacts.append(Contact(p_W, R_WC, f_C, body))
+        output.set_value(tuple(contacts))
