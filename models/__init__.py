@@ -33,10 +33,23 @@ from coorgrasp_drake.models.hand_spec import (
     hand_names,
     load_hand_spec,
 )
+from coorgrasp_drake.models.objects import ObjectModel, ObjectPiece, load_object
 from coorgrasp_drake.models.reference_models import (
     REFERENCE_MODEL_FILES,
     assemble_reference_model,
     reference_model_path,
+)
+from coorgrasp_drake.models.scene import (
+    PERTURBATION_DIRECTIONS,
+    ObjectContact,
+    add_object_to_mjspec,
+    add_object_to_plant,
+    add_table_to_mjspec,
+    add_table_to_plant,
+    object_geometry_ids,
+    object_pose_offset,
+    perturbed_pose,
+    place_on_table,
 )
 
 __all__ = [
@@ -45,4 +58,12 @@ __all__ = [
     "allowed_geom_pairs", "arm_body_names", "arm_joint_names", "assemble_hand",
     "assemble_reference_model", "cache_dir", "can_collide", "hand_arm_params", "hand_names",
     "load_hand_spec", "reference_model_path",
+]
+
+# Objects and the scene (table + object), for both engines.
+__all__ += [
+    "PERTURBATION_DIRECTIONS", "ObjectContact", "ObjectModel", "ObjectPiece",
+    "add_object_to_mjspec", "add_object_to_plant", "add_table_to_mjspec", "add_table_to_plant",
+    "load_object", "object_geometry_ids", "object_pose_offset", "perturbed_pose",
+    "place_on_table",
 ]
