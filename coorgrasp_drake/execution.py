@@ -7,11 +7,11 @@ harness, so both engines execute commands identically (reference 1.4-1.5):
   one in `substeps` equal stairs (start excluded): 5 stairs of 20 ms at 10 Hz.
 - The lift adds `height` to the arm's z-slide command in equal stairs, one per
   control tick, over `duration`; the hand command stays frozen.
+
+No `from __future__ import annotations` here: LiftConfig is loaded from YAML.
 """
 
-from __future__ import annotations
-
-from dataclasses import dataclass
+import dataclasses as dc
 
 import numpy as np
 
@@ -23,9 +23,9 @@ def staircase(q_prev: np.ndarray, q_cur: np.ndarray, elapsed: float, period: flo
     return q_prev + (q_cur - q_prev) * (stair / substeps)
 
 
-@dataclass(frozen=True)
+@dc.dataclass
 class LiftConfig:
-    """The lift after the grasp (paper: 0.2 m in 2 s, no hold)."""
+    """The lift after the grasp (paper: 0.2 m in 2 s, no hold). YAML-loadable."""
 
     height: float = 0.2  # m, added to the arm z-slide command
     duration: float = 2.0  # s

@@ -31,7 +31,8 @@ _MIN_FORCE = 1e-9  # N: surfaces with no force (touching, not pressing) are not 
 
 
 class TactileEstimator(LeafSystem):
-    """Input port: contact_results. Output port: contacts (tuple of Contact).
+    """Input port: contact_results. Output ports: contacts (tuple of Contact, with the
+    noise), true_contacts (the same without noise, for metrics).
 
     Args:
         plant, scene_graph: the finalized station plant and its SceneGraph.
@@ -60,10 +61,15 @@ class TactileEstimator(LeafSystem):
         self._params = NumericParameterIndex(
             self.DeclareNumericParameter(BasicVector([noise_scale, float(seed)])))
         self.contacts_port = self.DeclareAbstractOutputPort(
-            "contacts", lambda: AbstractValue.Make(()), self._calc_contacts,
+            "contacts", lambda: AbstractValue.Make(()),
+            lambda context, out: out.set_value(self._contacts(context, noisy=True)),
             prerequisites_of_calc={self.contact_results_port.ticket(),
                                    self.numeric_parameter_ticket(self._params),
                                    self.time_ticket()})
+        self.true_contacts_port = self.DeclareAbstractOutputPort(
+            "true_contacts", lambda: AbstractValue.Make(()),
+            lambda context, out: out.set_value(self._contacts(context, noisy=False)),
+            prerequisites_of_calc={self.contact_results_port.ticket()})
 
     def SetNoise(self, context, scale: float, seed: int) -> None:
         """Noise std = scale * |f| per axis, from generator (seed, tick)."""
@@ -71,7 +77,7 @@ class TactileEstimator(LeafSystem):
             raise InvalidInput(f"tactile noise scale must be >= 0, got {scale}")
         context.get_mutable_numeric_parameter(self._params).SetFromVector([scale, float(seed)])
 
-    def _calc_contacts(self, context, output):
+    def _contacts(self, context, noisy: bool) -> tuple[Contact, ...]:
         results: ContactResults = self.contact_results_port.Eval(context)
         found = []  # (sort key, p_W, n_W, f_W, body)
         for i in range(results.num_hydroelastic_contacts()):
@@ -107,7 +113,7 @@ class TactileEstimator(LeafSystem):
         found.sort(key=lambda item: item[0])
         scale, seed = context.get_numeric_parameter(self._params).get_value()
         rng = np.random.default_rng([int(seed), self._clock.tick(context.get_time())]) \
-            if scale > 0 else None
+            if (noisy and scale > 0) else None
         contacts = []
         for _, p_W, n_W, f_W, body in found:
             if np.linalg.norm(n_W) < 1e-12 or np.linalg.norm(f_W) < _MIN_FORCE:
@@ -117,4 +123,4 @@ class TactileEstimator(LeafSystem):
             if rng is not None:
                 f_C = f_C + rng.normal(0.0, scale * np.linalg.norm(f_C), 3)
             contacts.append(Contact(p_W, R_WC, f_C, body))
-        output.set_value(tuple(contacts))
+        return tuple(contacts)

@@ -1,0 +1,156 @@
+"""MakeGraspStation: the hand-arm robot, a table and one object in a discrete MultibodyPlant.
+
+The station is the simulated world only (no controller): a MultibodyPlant at
+`station.time_step` with hydroelastic contact (compliant object, rigid table
+and robot geometry; 'point' is the fast option), SceneGraph, PD-controlled
+joint actuators fed through the robot's desired-state port (actuator order),
+gravity on the object only (the robot is weightless, as in the paper's
+simulation), and no robot-table collisions. Every plant port is exported
+under its own name, plus `robot_desired_state`, `robot_state` and
+`object_state`; the diagram is named "station".
+
+Optional Meshcat: the illustration geometry and Drake's ContactVisualizer
+(hydroelastic and point forces drawn as arrows) are added when `meshcat` is
+given.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import (
+    CollisionFilterDeclaration,
+    GeometrySet,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    Role,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import ModelInstanceIndex, RigidBody
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder
+
+from coorgrasp_drake.models import AssembledHand, add_hand_to_plant, assemble_hand
+from coorgrasp_drake.models.objects import ObjectModel
+from coorgrasp_drake.models.scene import add_object_to_plant, add_table_to_plant
+from coorgrasp_drake.sims.scenario import StationConfig
+
+
+@dataclass
+class GraspStation:
+    """The station diagram and the handles a caller needs to drive and read it."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    hand: AssembledHand
+    robot: ModelInstanceIndex
+    object_body: RigidBody
+    object_model: ObjectModel
+    config: StationConfig
+
+    def set_robot_positions(self, root_context: Context, q: np.ndarray) -> None:
+        """Robot joint positions in the hand's joint order (arm first), zero velocity."""
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        self.plant.SetPositions(plant_context, self.robot, np.asarray(q, dtype=float))
+        self.plant.SetVelocities(plant_context, self.robot, np.zeros(len(q)))
+
+    def set_object_pose(self, root_context: Context, X_WO: RigidTransform) -> None:
+        plant_context = self.plant.GetMyMutableContextFromRoot(root_context)
+        self.plant.SetFreeBodyPose(plant_context, self.object_body, X_WO)
+        self.plant.SetFreeBodySpatialVelocity(plant_context, self.object_body, _zero_velocity())
+
+    def object_pose(self, root_context: Context) -> RigidTransform:
+        return self.object_body.EvalPoseInWorld(self.plant.GetMyContextFromRoot(root_context))
+
+    def robot_positions(self, root_context: Context) -> np.ndarray:
+        return self.plant.GetPositions(self.plant.GetMyContextFromRoot(root_context), self.robot)
+
+
+def _zero_velocity():
+    from pydrake.multibody.math import SpatialVelocity
+
+    return SpatialVelocity(np.zeros(3), np.zeros(3))
+
+
+def MakeGraspStation(config: StationConfig, hand: AssembledHand | str,
+                     object_model: ObjectModel, meshcat: Meshcat | None = None, *,
+                     builder: DiagramBuilder | None = None,
+                     prefinalize_callback: Callable[[MultibodyPlant], None] | None = None
+                     ) -> GraspStation:
+    """Build the station for `hand` (an AssembledHand or a hand name) and `object_model`.
+
+    With `builder`, the station's systems are added to that builder (ports are
+    then not exported, and `GraspStation.diagram` is None until you build);
+    otherwise a diagram named "station" is built and returned in the GraspStation.
+    `prefinalize_callback(plant)` may add more models before the plant is finalized.
+    """
+    config = config.validate()
+    hand = assemble_hand(hand) if isinstance(hand, str) else hand
+    own_builder = builder is None
+    builder = builder or DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=config.time_step,
+            contact_model=("hydroelastic_with_fallback" if config.contact_model == "hydroelastic"
+                           else "point"),
+            discrete_contact_approximation=config.discrete_contact_approximation,
+        ), builder)
+    robot = add_hand_to_plant(plant, hand, weightless=True)
+    contact = dc.replace(config.object_contact, model=config.contact_model)
+    object_body = add_object_to_plant(plant, object_model, contact)
+    table = add_table_to_plant(plant, contact)
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -config.gravity])
+    _exclude_robot_table(plant, scene_graph, robot, table)
+    if prefinalize_callback is not None:
+        prefinalize_callback(plant)
+    plant.Finalize()
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, meshcat,
+            MeshcatVisualizerParams(role=Role.kIllustration, prefix="visual"))
+        ContactVisualizer.AddToBuilder(
+            builder, plant, meshcat,
+            ContactVisualizerParams(newtons_per_meter=20.0, newton_meters_per_meter=2.0,
+                                    force_threshold=1e-3, prefix="contact_forces"))
+    diagram = None
+    if own_builder:
+        for i in range(plant.num_input_ports()):
+            port = plant.get_input_port(i)
+            builder.ExportInput(port, port.get_name())
+        for i in range(plant.num_output_ports()):
+            port = plant.get_output_port(i)
+            builder.ExportOutput(port, port.get_name())
+        builder.ExportInput(plant.get_desired_state_input_port(robot), "robot_desired_state")
+        builder.ExportOutput(plant.get_state_output_port(robot), "robot_state")
+        builder.ExportOutput(plant.get_state_output_port(object_body.model_instance()),
+                             "object_state")
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+        diagram = builder.Build()
+        diagram.set_name("station")
+    return GraspStation(diagram, plant, scene_graph, hand, robot, object_body, object_model,
+                        config)
+
+
+def _exclude_robot_table(plant: MultibodyPlant, scene_graph: SceneGraph,
+                         robot: ModelInstanceIndex, table) -> None:
+    """The hand and arm pass through the table, as in the reference (only the object hits it)."""
+    if table is None:
+        return
+    robot_geometries = [g for b in plant.GetBodyIndices(robot)
+                        for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+    if robot_geometries:
+        scene_graph.collision_filter_manager().Apply(
+            CollisionFilterDeclaration().ExcludeBetween(GeometrySet(robot_geometries),
+                                                        GeometrySet(table)))
