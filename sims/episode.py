@@ -283,8 +283,8 @@ def _evaluate(episode: Episode, result: EpisodeResult, true_contacts) -> None:
     target = X_init.translation() + [0.0, 0.0, scenario.lift.height]
     result.lift_height = float(X_final.translation()[2] - X_init.translation()[2])
     lifted = bool(np.any(np.asarray(result.series.phase) == int(GraspPhase.LIFT)))
-    result.success = lifted and abs(X_final.translation()[2] - target[2]) \
-        < scenario.evaluation.success_tolerance
+    result.success = bool(lifted and abs(X_final.translation()[2] - target[2])
+                          < scenario.evaluation.success_tolerance)
     result.pos_err_mm = float(1e3 * np.linalg.norm(target - X_final.translation()))
     result.rot_err_deg = _angle_deg(X_init, X_final)
     window = max(int(round(scenario.evaluation.wrench_window / episode.clock.period)), 1)

@@ -88,6 +88,7 @@ class EpisodeResult:
     def row(self) -> dict:
         row = {f.name: getattr(self, f.name) for f in dc.fields(self) if f.name != "series"}
         row["real_time_factor"] = self.real_time_factor
+        row = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in row.items()}
         return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
                 for k, v in row.items()}
 

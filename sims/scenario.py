@@ -27,7 +27,9 @@ class StationConfig:
 
     time_step: float = 0.002  # s; see docs/benchmarks.md for the speed/stability trade-off
     contact_model: str = "hydroelastic"  # or 'point' (the fast option for bulk runs)
-    discrete_contact_approximation: str = "lagged"
+    # SAP: under "lagged" a grasped object slowly slipped out of the Shadow hand during the
+    # lift (dgn_subset shadow grasp 1) while SAP held it; SAP also creeps less at rest.
+    discrete_contact_approximation: str = "sap"
     gravity: float = 10.0  # m/s^2 on the object only (the reference uses g = 10)
     # Object and table contact settings; their `model` is always `contact_model` above.
     object_contact: ObjectContact = dc.field(default_factory=ObjectContact)

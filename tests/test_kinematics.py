@@ -83,3 +83,35 @@ def test_unknown_names_list_the_valid_ones(toy_plant, toy_kinematics):
     with pytest.raises(UnknownName, match="left_distal"):
         toy_kinematics.contact_jacobians([Contact([0, 0, 0], np.eye(3), [0, 0, 0], "wrist")],
                                          np.zeros(10), np.zeros(10))
+
+
+@pytest.mark.skipif(not __import__("os").environ.get("MENAGERIE_ROOT"),
+                    reason="MENAGERIE_ROOT unset (tests never download)")
+@pytest.mark.parametrize("hand_name", ["allegro", "shadow", "builtin"])
+def test_hand_contact_jacobians_match_finite_differences(hand_name):
+    from coorgrasp_drake.models import assemble_hand
+    from coorgrasp_drake.sims.episode import controller_kinematics
+
+    hand = assemble_hand(hand_name)
+    kin = controller_kinematics(hand)
+    rng = np.random.default_rng(2)
+    n = len(hand.joint_names)
+    lower = np.where(np.isfinite(hand.q_lower), hand.q_lower, -1.0)
+    upper = np.where(np.isfinite(hand.q_upper), hand.q_upper, 1.0)
+    q, q_d = (rng.uniform(lower, upper) for _ in range(2))
+    contacts = []
+    for body in hand.fingertip_body_names:
+        p_W = kin.body_pose(body, q).multiply(rng.uniform(-0.01, 0.01, 3))
+        contacts.append(Contact(p_W, contact_frame(rng.normal(size=3)), [1, 0, 0], body))
+    J_q, J_qd = kin.contact_jacobians(contacts, q, q_d)
+    p_B = [kin.body_pose(c.body, q).inverse().multiply(c.p_W) for c in contacts]
+
+    def points(qq):
+        return np.concatenate([c.R_WC.T @ kin.body_pose(c.body, qq).multiply(p)
+                               for c, p in zip(contacts, p_B, strict=True)])
+
+    h = 1e-6
+    for q0, J in ((q, J_q), (q_d, J_qd)):
+        fd = np.column_stack([(points(q0 + h * e) - points(q0 - h * e)) / (2 * h)
+                              for e in np.eye(n)])
+        assert np.abs(fd - J).max() < 1e-6
