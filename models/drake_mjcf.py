@@ -16,7 +16,10 @@ default classes, no `<option>`, and only attributes Drake reads:
   armature into the actuator's rotor inertia);
 - geoms: the compiled pose, size, group, rgba (the material colour if any),
   sliding friction (Drake has no torsional or rolling friction), and for
-  meshes the compiled vertices as OBJ (`mesh_export`);
+  meshes the compiled vertices as OBJ (`mesh_export`); colliding meshes get
+  their convex hull, simplified to within 0.36 mm (`export_collision_hulls`):
+  MuJoCo collides with the hull too, and Drake's rigid hydroelastic contact on
+  the full 5374-face Shadow fingertips was 6x slower;
   contype/conaffinity become 1/1 (collides) or 0/0 (visual), since Drake ignores
   the bits; `add_hand_to_plant` applies MuJoCo's exact pair filter instead;
 - `<exclude>` body pairs;
@@ -38,7 +41,7 @@ import numpy as np
 
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.models.cache import cache_dir, digest, write_atomic
-from coorgrasp_drake.models.mesh_export import export_meshes
+from coorgrasp_drake.models.mesh_export import export_collision_hulls, export_meshes
 
 _GEOM_TYPES = {
     int(mujoco.mjtGeom.mjGEOM_PLANE): "plane",
@@ -136,7 +139,7 @@ def _check_supported(model: mujoco.MjModel) -> None:
 
 
 def drake_mjcf_text(model: mujoco.MjModel, *, model_name: str, body_names, geom_names,
-                    mesh_files) -> str:
+                    mesh_files, hull_files=None) -> str:
     """The flat MJCF of `model` as text (see the module docstring).
 
     Args:
@@ -144,7 +147,10 @@ def drake_mjcf_text(model: mujoco.MjModel, *, model_name: str, body_names, geom_
         body_names, geom_names: a name for every body / geom id (MuJoCo allows
             unnamed ones; Drake names must be unique and stable).
         mesh_files: mesh id -> OBJ path, for every mesh a geom uses (`export_meshes`).
+        hull_files: mesh id -> OBJ of the simplified convex hull that colliding geoms of
+            that mesh use instead (`export_collision_hulls`); None: the full mesh.
     """
+    hull_files = hull_files or {}
     _check_supported(model)
     kp, _ = position_gains(model)
     limits = effort_limits(model)
@@ -154,6 +160,8 @@ def drake_mjcf_text(model: mujoco.MjModel, *, model_name: str, body_names, geom_
         asset = ET.SubElement(root, "asset")
         for m, path in sorted(mesh_files.items()):
             ET.SubElement(asset, "mesh", name=f"mesh{m}", file=str(path))
+        for m, path in sorted(hull_files.items()):
+            ET.SubElement(asset, "mesh", name=f"hull{m}", file=str(path))
     children: dict[int, list[int]] = {}
     for b in range(1, model.nbody):
         children.setdefault(int(model.body_parentid[b]), []).append(b)
@@ -196,7 +204,8 @@ def drake_mjcf_text(model: mujoco.MjModel, *, model_name: str, body_names, geom_
                 "mass": "0",  # the body's <inertial> already holds MuJoCo's total
             }
             if type_name == "mesh":
-                attrs["mesh"] = f"mesh{model.geom_dataid[g]}"
+                m = int(model.geom_dataid[g])
+                attrs["mesh"] = f"hull{m}" if collides and m in hull_files else f"mesh{m}"
             else:
                 attrs["size"] = _vec(model.geom_size[g][:_SIZE_COUNT[type_name]])
             ET.SubElement(body, "geom", attrs)
@@ -234,7 +243,8 @@ def write_drake_mjcf(model: mujoco.MjModel, *, model_name: str, body_names,
     its file and different hands or versions never overwrite each other.
     """
     mesh_files = export_meshes(model)
+    hull_files = export_collision_hulls(model)
     text = drake_mjcf_text(model, model_name=model_name, body_names=body_names,
-                           geom_names=geom_names, mesh_files=mesh_files)
+                           geom_names=geom_names, mesh_files=mesh_files, hull_files=hull_files)
     data = text.encode()
     return write_atomic(cache_dir("mjcf") / f"{model_name}-{digest(data)}.xml", data)

@@ -41,3 +41,35 @@ def export_meshes(model: mujoco.MjModel) -> dict[int, pathlib.Path]:
             write_atomic(path, obj.export(file_type="obj", digits=10).encode())
         paths[mesh_id] = path
     return paths
+
+
+# Collision hulls are simplified by rounding hull vertices to this grid (m) before re-hulling:
+# on the Shadow fingertips (1067 hull vertices) this keeps 174 and stays within 0.36 mm of the
+# exact hull, which is what MuJoCo collides with.
+HULL_GRID = 5e-4
+
+
+def export_collision_hulls(model: mujoco.MjModel, grid: float = HULL_GRID
+                           ) -> dict[int, pathlib.Path]:
+    """Mesh id -> OBJ of its simplified convex hull, for every mesh a colliding geom uses.
+
+    MuJoCo collides with the convex hull of a mesh; Drake's rigid hydroelastic
+    contact would use the full surface (5374 faces per Shadow fingertip, which
+    made a grasp 6x slower). The simplified hull gives Drake MuJoCo's contact
+    shape, for point and hydroelastic contact alike.
+    """
+    out_dir = cache_dir("meshes")
+    paths = {}
+    is_mesh = model.geom_type == int(mujoco.mjtGeom.mjGEOM_MESH)
+    collides = (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    for mesh_id in sorted({int(m) for m in model.geom_dataid[is_mesh & collides]}):
+        vertices, faces = mesh_arrays(model, mesh_id)
+        key = digest(vertices.tobytes() + faces.tobytes() + np.float64(grid).tobytes())
+        path = out_dir / f"hull-{key}.obj"
+        if not path.is_file():
+            hull = trimesh.Trimesh(vertices=vertices, faces=faces, process=False).convex_hull
+            rounded = np.unique(np.round(hull.vertices / grid) * grid, axis=0)
+            simplified = trimesh.convex.convex_hull(rounded)
+            write_atomic(path, simplified.export(file_type="obj", digits=10).encode())
+        paths[mesh_id] = path
+    return paths

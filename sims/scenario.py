@@ -25,12 +25,18 @@ APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 class StationConfig:
     """The simulated plant: time step, contact model, gravity on the object."""
 
-    time_step: float = 0.002  # s; see docs/benchmarks.md for the speed/stability trade-off
+    # 4 ms, the reference's MuJoCo step: with SAP, resting dgn objects drift < 0.04 mm over 2 s
+    # (as at 2 ms) and a Shadow grasp runs at 0.6-0.7x real time instead of 1.1x.
+    time_step: float = 0.004
     contact_model: str = "hydroelastic"  # or 'point' (the fast option for bulk runs)
     # SAP: under "lagged" a grasped object slowly slipped out of the Shadow hand during the
     # lift (dgn_subset shadow grasp 1) while SAP held it; SAP also creeps less at rest.
     discrete_contact_approximation: str = "sap"
     gravity: float = 10.0  # m/s^2 on the object only (the reference uses g = 10)
+    # Robot geometry as rigid hydroelastic, so hand-object contacts are hydroelastic surfaces
+    # (False: they fall back to point contact against the compliant object).
+    robot_hydroelastic: bool = True
+    robot_resolution_hint: float = 0.004  # m, mesh size of the robot's curved primitives
     # Object and table contact settings; their `model` is always `contact_model` above.
     object_contact: ObjectContact = dc.field(default_factory=ObjectContact)
 

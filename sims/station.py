@@ -6,8 +6,9 @@ and robot geometry; 'point' is the fast option), SceneGraph, PD-controlled
 joint actuators fed through the robot's desired-state port (actuator order),
 gravity on the object only (the robot is weightless, as in the paper's
 simulation), and no robot-table collisions. Every plant port is exported
-under its own name, plus `robot_desired_state`, `robot_state` and
-`object_state`; the diagram is named "station".
+under its own name (the robot's desired-state input as `robot_desired_state`),
+plus a `robot_state` output (the object's is `object_state`, its instance being
+named "object"); the diagram is named "station".
 
 Optional Meshcat: the illustration geometry and Drake's ContactVisualizer
 (hydroelastic and point forces drawn as arrows) are added when `meshcat` is
@@ -22,12 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import (
+    AddRigidHydroelasticProperties,
     CollisionFilterDeclaration,
     GeometrySet,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
+    ProximityProperties,
     Role,
+    RoleAssign,
     SceneGraph,
 )
 from pydrake.math import RigidTransform
@@ -112,6 +116,8 @@ def MakeGraspStation(config: StationConfig, hand: AssembledHand | str,
     table = add_table_to_plant(plant, contact)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -config.gravity])
     _exclude_robot_table(plant, scene_graph, robot, table)
+    if config.contact_model == "hydroelastic" and config.robot_hydroelastic:
+        _make_robot_rigid_hydroelastic(plant, scene_graph, robot, config.robot_resolution_hint)
     if prefinalize_callback is not None:
         prefinalize_callback(plant)
     plant.Finalize()
@@ -126,21 +132,35 @@ def MakeGraspStation(config: StationConfig, hand: AssembledHand | str,
                                     force_threshold=1e-3, prefix="contact_forces"))
     diagram = None
     if own_builder:
+        robot_desired = plant.get_desired_state_input_port(robot)
         for i in range(plant.num_input_ports()):
             port = plant.get_input_port(i)
-            builder.ExportInput(port, port.get_name())
+            if builder.IsConnectedOrExported(port):
+                continue  # geometry_query is wired to the SceneGraph
+            name = "robot_desired_state" if port.get_index() == robot_desired.get_index() \
+                else port.get_name()
+            builder.ExportInput(port, name)
         for i in range(plant.num_output_ports()):
             port = plant.get_output_port(i)
             builder.ExportOutput(port, port.get_name())
-        builder.ExportInput(plant.get_desired_state_input_port(robot), "robot_desired_state")
         builder.ExportOutput(plant.get_state_output_port(robot), "robot_state")
-        builder.ExportOutput(plant.get_state_output_port(object_body.model_instance()),
-                             "object_state")
         builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
         diagram = builder.Build()
         diagram.set_name("station")
     return GraspStation(diagram, plant, scene_graph, hand, robot, object_body, object_model,
                         config)
+
+
+def _make_robot_rigid_hydroelastic(plant: MultibodyPlant, scene_graph: SceneGraph,
+                                   robot: ModelInstanceIndex, resolution_hint: float) -> None:
+    """Rigid hydroelastic robot geometry: against the compliant object it makes contact surfaces."""
+    inspector = scene_graph.model_inspector()
+    source = plant.get_source_id()
+    for body in plant.GetBodyIndices(robot):
+        for geometry in plant.GetCollisionGeometriesForBody(plant.get_body(body)):
+            properties = ProximityProperties(inspector.GetProximityProperties(geometry))
+            AddRigidHydroelasticProperties(resolution_hint, properties)
+            scene_graph.AssignRole(source, geometry, properties, RoleAssign.kReplace)
 
 
 def _exclude_robot_table(plant: MultibodyPlant, scene_graph: SceneGraph,
