@@ -29,7 +29,6 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from coorgrasp_drake.contact import stacked_forces
 from coorgrasp_drake.controllers.phased import PhasedController, Supervision
 from coorgrasp_drake.controllers.registry import canonical_method, make_controller
 from coorgrasp_drake.exceptions import InvalidInput, SolverFailure
@@ -37,9 +36,9 @@ from coorgrasp_drake.kinematics import PlantKinematics
 from coorgrasp_drake.models import AssembledHand, add_hand_to_plant, assemble_hand, hand_arm_params
 from coorgrasp_drake.models.objects import load_object
 from coorgrasp_drake.models.scene import perturbed_pose, place_on_table
-from coorgrasp_drake.phases import GraspPhase
 from coorgrasp_drake.plan_io import PlannedGrasp
 from coorgrasp_drake.sims.episode_result import EpisodeResult
+from coorgrasp_drake.sims.metrics import evaluate_episode
 from coorgrasp_drake.sims.plans import resolve_plan
 from coorgrasp_drake.sims.scenario import GraspScenario
 from coorgrasp_drake.sims.station import GraspStation, MakeGraspStation
@@ -173,11 +172,6 @@ def initial_state_problem(episode: Episode) -> str:
     return ""
 
 
-def _angle_deg(X_a: RigidTransform, X_b: RigidTransform) -> float:
-    relative = X_a.rotation().inverse().multiply(X_b.rotation())
-    return float(np.degrees(relative.ToAngleAxis().angle()))
-
-
 def run_episode(scenario: GraspScenario, *, grasp: PlannedGrasp | None = None,
                 meshcat: Meshcat | None = None, hand: AssembledHand | None = None,
                 name: str = "") -> EpisodeResult:
@@ -275,31 +269,7 @@ def _simulate(episode: Episode, result: EpisodeResult) -> None:
 
 
 def _evaluate(episode: Episode, result: EpisodeResult, true_contacts) -> None:
-    """The paper's metrics from the recorded object poses and true contacts."""
     scenario = episode.scenario
-    poses = np.asarray(result.series.object_pose)
-    X_init = _pose(poses[0])
-    X_final = _pose(poses[-1])
-    target = X_init.translation() + [0.0, 0.0, scenario.lift.height]
-    result.lift_height = float(X_final.translation()[2] - X_init.translation()[2])
-    lifted = bool(np.any(np.asarray(result.series.phase) == int(GraspPhase.LIFT)))
-    result.success = bool(lifted and abs(X_final.translation()[2] - target[2])
-                          < scenario.evaluation.success_tolerance)
-    result.pos_err_mm = float(1e3 * np.linalg.norm(target - X_final.translation()))
-    result.rot_err_deg = _angle_deg(X_init, X_final)
-    window = max(int(round(scenario.evaluation.wrench_window / episode.clock.period)), 1)
-    last = true_contacts[-window:]
-    result.norm_wrench = float(np.mean([np.linalg.norm(normalized_wrench(c)) if c else 0.0
-                                        for c in last]))
-    result.final_force_sum = float(np.mean([stacked_forces(c)[0::3].sum() if c else 0.0
-                                            for c in last]))
-    if result.degraded_ticks:
-        result.status = "solver_degraded"
-        result.message = f"{result.degraded_ticks} tick(s) applied a non-accepted solve"
-    else:
-        result.status = "success" if result.success else "failure"
-
-
-def _pose(row) -> RigidTransform:
-    row = np.asarray(row, dtype=float)
-    return RigidTransform(Quaternion(row[3:] / np.linalg.norm(row[3:])), row[:3])
+    evaluate_episode(result, true_contacts, scenario.lift.height,
+                     scenario.evaluation.success_tolerance,
+                     int(round(scenario.evaluation.wrench_window / episode.clock.period)))

@@ -17,6 +17,7 @@ from coorgrasp_drake.exceptions import ConfigError
 from coorgrasp_drake.execution import LiftConfig
 from coorgrasp_drake.models.scene import ObjectContact
 
+ENGINES = ("drake", "mujoco")
 CONTACT_MODELS = ("hydroelastic", "point")
 APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 
@@ -72,6 +73,7 @@ class GraspScenario:
     With an empty `plan` the hand's demo plan is used (the built-in hand's box).
     """
 
+    engine: str = "drake"  # or 'mujoco' (the cross-check harness)
     hand: str = "builtin"
     sensing: str = "all_links"
     plan: str = ""
@@ -87,6 +89,8 @@ class GraspScenario:
     evaluation: EvaluationConfig = dc.field(default_factory=EvaluationConfig)
 
     def validate(self) -> "GraspScenario":
+        if self.engine not in ENGINES:
+            raise ConfigError("engine", self.engine, f"choose one of {', '.join(ENGINES)}")
         self.station.validate()
         self.controller.validate()
         if self.offset < 0:

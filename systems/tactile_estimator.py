@@ -26,6 +26,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, NumericParameterI
 from coorgrasp_drake.contact import Contact, contact_frame
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.systems.control_clock import ControlClock
+from coorgrasp_drake.tactile_noise import noisy_contacts
 
 _MIN_FORCE = 1e-9  # N: surfaces with no force (touching, not pressing) are not contacts
 
@@ -111,16 +112,13 @@ class TactileEstimator(LeafSystem):
             found.append(((*self._sensing[robot], self._object_names[obj]), info.contact_point(),
                           normal, force, self._sensing[robot][0]))
         found.sort(key=lambda item: item[0])
-        scale, seed = context.get_numeric_parameter(self._params).get_value()
-        rng = np.random.default_rng([int(seed), self._clock.tick(context.get_time())]) \
-            if (noisy and scale > 0) else None
         contacts = []
         for _, p_W, n_W, f_W, body in found:
             if np.linalg.norm(n_W) < 1e-12 or np.linalg.norm(f_W) < _MIN_FORCE:
                 continue
             R_WC = contact_frame(n_W)
-            f_C = R_WC.T @ f_W
-            if rng is not None:
-                f_C = f_C + rng.normal(0.0, scale * np.linalg.norm(f_C), 3)
-            contacts.append(Contact(p_W, R_WC, f_C, body))
-        return tuple(contacts)
+            contacts.append(Contact(p_W, R_WC, R_WC.T @ f_W, body))
+        if not noisy:
+            return tuple(contacts)
+        scale, seed = context.get_numeric_parameter(self._params).get_value()
+        return noisy_contacts(contacts, scale, int(seed), self._clock.tick(context.get_time()))
