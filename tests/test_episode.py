@@ -2,6 +2,7 @@
 
 import json
 import os
+import pathlib
 import subprocess
 import sys
 
@@ -117,9 +118,12 @@ def test_initial_state_check_passes_for_the_demo():
     assert initial_state_problem(episode) == ""
 
 
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "coorgrasp_drake.cli", *args],
-                          capture_output=True, text=True, timeout=300)
+def run_cli(*args, cwd=None):
+    """The installed console script (as users run it), from a neutral working directory."""
+    script = pathlib.Path(sys.executable).with_name("coorgrasp")
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "coorgrasp_drake.cli"]
+    return subprocess.run([*command, *args], capture_output=True, text=True, timeout=300,
+                          cwd=cwd or pathlib.Path(__file__).parent)
 
 
 def test_cli_demo_writes_the_replay_and_the_plot(tmp_path):
