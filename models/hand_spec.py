@@ -20,6 +20,7 @@ from importlib import resources
 
 from pydrake.common.yaml import yaml_load_typed
 
+from coorgrasp_drake.data_paths import expand_data_path
 from coorgrasp_drake.exceptions import ConfigError, UnknownName
 
 SENSING_MODES = ("all_links", "fingertips", "custom")
@@ -172,6 +173,8 @@ def load_hand_spec(name_or_path: "str | os.PathLike[str]") -> HandSpec:
                           "for the schema") from e
     if not spec.name:
         spec.name = path.stem
+    if spec.mjcf:
+        spec.mjcf = expand_data_path(spec.mjcf)
     if spec.mjcf and not pathlib.Path(spec.mjcf).is_absolute():
         spec.mjcf = str((path.parent / spec.mjcf).resolve())
     validate_hand_spec(spec)

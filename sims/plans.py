@@ -15,12 +15,12 @@ which clears a 2 cm position error) and closed by 0.15 rad (squeeze).
 
 from __future__ import annotations
 
-import os
 import pathlib
 
 import numpy as np
 from scipy.optimize import brentq
 
+from coorgrasp_drake.data_paths import dgn_root
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.plan import GraspPlan
 from coorgrasp_drake.plan_io import ObjectDescription, PlannedGrasp, load_plan, read_dgn_jsonl
@@ -80,17 +80,8 @@ def builtin_top_grasp(description: ObjectDescription | None = None, xy=(0.6, 0.0
 
 
 def default_dgn_root(configured: str = "") -> pathlib.Path:
-    """The dgn_subset: configured, $COORGRASP_DGN_ROOT, beside MENAGERIE_ROOT, or ../shared."""
-    candidates = [configured, os.environ.get("COORGRASP_DGN_ROOT", "")]
-    menagerie = os.environ.get("MENAGERIE_ROOT")
-    if menagerie:
-        candidates.append(str(pathlib.Path(menagerie).parent / "benchmarks" / "dgn_subset"))
-    candidates.append(str(pathlib.Path.cwd().parent / "shared" / "benchmarks" / "dgn_subset"))
-    for candidate in candidates:
-        if candidate and (pathlib.Path(candidate) / "grasps").is_dir():
-            return pathlib.Path(candidate)
-    raise InvalidInput("cannot find the dgn_subset benchmark data: set scenario dgn_root or "
-                       "COORGRASP_DGN_ROOT to the folder holding grasps/ and objects/")
+    """The dgn_subset folder (see coorgrasp_drake.data_paths.dgn_root)."""
+    return dgn_root(configured)
 
 
 def dgn_grasps(hand: str, root: str = "") -> list[PlannedGrasp]:

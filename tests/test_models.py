@@ -119,7 +119,7 @@ def _max_pose_error(X_WB: RigidTransform, p_WB, R_WB) -> float:
 
 
 def test_shipped_hands():
-    assert hand_names() == ("allegro", "builtin", "leap", "shadow")
+    assert hand_names() == ("allegro", "builtin", "leap", "leap_tac3d", "shadow")
 
 
 def test_unknown_hand_lists_the_valid_ones():
@@ -597,14 +597,17 @@ def _grasp_configurations(name):
 
 @needs_menagerie
 @needs_dgn
-@pytest.mark.parametrize("name", ["shadow", "allegro"])
+@pytest.mark.parametrize("name", ["shadow", "allegro", "leap_tac3d"])
 def test_assembly_is_the_reference_model(name, assembled_hands, drake_robots):
     """Same joints, bodies, geometry and FK as the authors' MJCF at every grasp of the data."""
     ours, ref = assembled_hands(name), _reference(name)
     joint_names, configurations = _grasp_configurations(name)
     assert ours.joint_names == ref.joint_names == tuple(joint_names)
     assert ours.actuator_names == ref.actuator_names
-    assert set(ref.body_names) - set(ours.body_names) == {"base"}  # an empty welded body
+    extra = set(ref.body_names) - set(ours.body_names)
+    assert extra == {"base"} | ({"rh_wrist"} if name == "leap_tac3d" else set())
+    for body in extra:  # empty welded bodies of the authors' files
+        assert ref.mj_model.body(body).geomnum[0] == 0 and ref.mj_model.body(body).jntnum[0] == 0
     common = [b for b in ours.body_names if b in ref.body_names]
     np.testing.assert_array_equal(ours.q_lower, ref.q_lower)
     np.testing.assert_array_equal(ours.q_upper, ref.q_upper)

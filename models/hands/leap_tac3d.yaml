@@ -1,0 +1,30 @@
+# LEAP hand with Tac3D fingertips: the authors' own model (the hand their LEAP grasps were
+# planned for and their real-world experiments used), taken from the shared benchmark data
+# (dgn_subset/reference_models; ${COORGRASP_DGN_ROOT} is found as coorgrasp_drake.data_paths
+# says). Its hand subtree, rooted at rh_palm_lower, is mounted with identity on our dummy arm,
+# as in that file; the file's own joint and actuator values are kept (kp 5, damping ratio 1,
+# +-0.95 N*m, joint damping 0.01 and armature 0.01). This spec is the proof that any MJCF plus
+# one spec file makes a hand.
+name: leap_tac3d
+description: LEAP hand with Tac3D fingertips (the authors' MJCF) on the 6-DoF dummy arm
+mjcf: "${COORGRASP_DGN_ROOT}/reference_models/dummy_arm_leap_tac3d/leap_tac3d.xml"
+root_body: rh_palm_lower
+mount: {pos: [0.0, 0.0, 0.0], quat: [1.0, 0.0, 0.0, 0.0]}
+prefix: rh_
+palm_body: rh_palm_lower
+fingertip_bodies: [rh_fingertip_1, rh_fingertip_2, rh_fingertip_3, rh_thumb_fingertip]
+sensing: all_links
+contact_excludes:
+  - [rh_palm_lower, rh_mcp_joint]
+  - [rh_palm_lower, rh_mcp_joint_2]
+  - [rh_palm_lower, rh_mcp_joint_3]
+  - [rh_palm_lower, rh_pip_4]
+  - [rh_palm_lower, rh_thumb_pip]
+  - [rh_palm_lower, rh_thumb_dip]
+  - [rh_mcp_joint, rh_dip]
+  - [rh_mcp_joint_2, rh_dip_2]
+  - [rh_mcp_joint_3, rh_dip_3]
+actuators: {kp: 5.0, dampratio: 1.0, force_limit: 0.95, ctrl_limited: true}
+hand_v_max: 0.3
+final_force: 8.0
+contact_force: 2.5
