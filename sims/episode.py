@@ -21,7 +21,6 @@ import time
 import traceback
 
 import numpy as np
-from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
@@ -35,13 +34,12 @@ from coorgrasp_drake.exceptions import InvalidInput, SolverFailure
 from coorgrasp_drake.kinematics import PlantKinematics
 from coorgrasp_drake.models import AssembledHand, add_hand_to_plant, assemble_hand, hand_arm_params
 from coorgrasp_drake.models.objects import load_object
-from coorgrasp_drake.models.scene import perturbed_pose, place_on_table
 from coorgrasp_drake.plan_io import PlannedGrasp
 from coorgrasp_drake.sims.episode_result import EpisodeResult
 from coorgrasp_drake.sims.metrics import evaluate_episode
 from coorgrasp_drake.sims.plans import resolve_plan
 from coorgrasp_drake.sims.scenario import GraspScenario
-from coorgrasp_drake.sims.station import GraspStation, MakeGraspStation
+from coorgrasp_drake.sims.station import GraspStation, MakeGraspStation, object_start_pose
 from coorgrasp_drake.systems import MakeGraspController, SetGraspPlan, TactileEstimator
 from coorgrasp_drake.systems.control_clock import ControlClock
 from coorgrasp_drake.wrench import normalized_wrench
@@ -73,18 +71,6 @@ def controller_kinematics(hand: AssembledHand) -> PlantKinematics:
     return PlantKinematics(plant, hand.joint_names, hand.palm_body_name)
 
 
-def _object_start_pose(grasp: PlannedGrasp, object_model, scenario: GraspScenario
-                       ) -> RigidTransform:
-    """The plan's object pose, shifted by the perturbation and lifted out of the table.
-
-    The plans' poses leave the lowest point up to 3.7 mm below z = 0; the stiff
-    compliant contact would throw the object up, so it starts just on the table.
-    """
-    pose = place_on_table(object_model, perturbed_pose(grasp.object_pose, scenario.offset,
-                                                       scenario.direction))
-    return RigidTransform(Quaternion(pose[3:] / np.linalg.norm(pose[3:])), pose[:3])
-
-
 def build_episode(scenario: GraspScenario, grasp: PlannedGrasp | None = None,
                   meshcat: Meshcat | None = None, hand: AssembledHand | None = None
                   ) -> Episode:
@@ -104,8 +90,10 @@ def build_episode(scenario: GraspScenario, grasp: PlannedGrasp | None = None,
                            f"the controller's stage spacing; use >= {5 * STAGE_SPACING} s")
     object_model = load_object(grasp.object, grasp.object_scale)
 
+    X_WO = object_start_pose(grasp, object_model, scenario)
     builder = DiagramBuilder()
-    station = MakeGraspStation(scenario.station, hand, object_model, meshcat, builder=builder)
+    station = MakeGraspStation(scenario, meshcat, hand=hand, object_model=object_model,
+                               X_WO=X_WO, builder=builder)
     plant = station.plant
     kinematics = controller_kinematics(hand) if scenario.method != "open_loop" else None
     controller_diagram = builder.AddNamedSystem(
@@ -135,7 +123,6 @@ def build_episode(scenario: GraspScenario, grasp: PlannedGrasp | None = None,
     context = diagram.CreateDefaultContext()
     path = SetGraspPlan(controller_diagram, context, grasp.plan)
     station.set_robot_positions(context, path.start)
-    X_WO = _object_start_pose(grasp, object_model, scenario)
     station.set_object_pose(context, X_WO)
     return Episode(scenario, grasp, station, controller, controller_diagram, estimator,
                    diagram, context, clock, X_WO)

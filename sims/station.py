@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
 from pydrake.geometry import (
     AddRigidHydroelasticProperties,
     CollisionFilterDeclaration,
@@ -45,9 +46,15 @@ from pydrake.multibody.tree import ModelInstanceIndex, RigidBody
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder
 
 from coorgrasp_drake.models import AssembledHand, add_hand_to_plant, assemble_hand
-from coorgrasp_drake.models.objects import ObjectModel
-from coorgrasp_drake.models.scene import add_object_to_plant, add_table_to_plant
-from coorgrasp_drake.sims.scenario import StationConfig
+from coorgrasp_drake.models.objects import ObjectModel, load_object
+from coorgrasp_drake.models.scene import (
+    add_object_to_plant,
+    add_table_to_plant,
+    perturbed_pose,
+    place_on_table,
+)
+from coorgrasp_drake.sims.plans import resolve_plan
+from coorgrasp_drake.sims.scenario import GraspScenario, StationConfig
 
 
 @dataclass
@@ -81,26 +88,47 @@ class GraspStation:
         return self.plant.GetPositions(self.plant.GetMyContextFromRoot(root_context), self.robot)
 
 
+def object_start_pose(grasp, object_model: ObjectModel, scenario: GraspScenario
+                      ) -> RigidTransform:
+    """The plan's object pose, shifted by the perturbation and lifted out of the table.
+
+    The plans' poses leave the lowest point up to 3.7 mm below z = 0; the stiff
+    compliant contact would throw the object up, so it starts just on the table.
+    """
+    pose = place_on_table(object_model, perturbed_pose(grasp.object_pose, scenario.offset,
+                                                       scenario.direction))
+    return RigidTransform(Quaternion(pose[3:] / np.linalg.norm(pose[3:])), pose[:3])
+
+
 def _zero_velocity():
     from pydrake.multibody.math import SpatialVelocity
 
     return SpatialVelocity(np.zeros(3), np.zeros(3))
 
 
-def MakeGraspStation(config: StationConfig, hand: AssembledHand | str,
-                     object_model: ObjectModel, meshcat: Meshcat | None = None, *,
-                     builder: DiagramBuilder | None = None,
+def MakeGraspStation(scenario: GraspScenario, meshcat: Meshcat | None = None, *,
+                     hand: AssembledHand | None = None, object_model: ObjectModel | None = None,
+                     X_WO: RigidTransform | None = None, builder: DiagramBuilder | None = None,
                      prefinalize_callback: Callable[[MultibodyPlant], None] | None = None
                      ) -> GraspStation:
-    """Build the station for `hand` (an AssembledHand or a hand name) and `object_model`.
+    """Build the station of `scenario`: its hand, its plan's object, its station settings.
 
-    With `builder`, the station's systems are added to that builder (ports are
-    then not exported, and `GraspStation.diagram` is None until you build);
-    otherwise a diagram named "station" is built and returned in the GraspStation.
-    `prefinalize_callback(plant)` may add more models before the plant is finalized.
+    `hand` and `object_model` skip the assembly and object loading (the episode
+    runner passes both); `X_WO` is the object's default pose (default: the plan's,
+    perturbed as the scenario says and resting on the table). With `builder`, the
+    station's systems are added to that builder (ports are then not exported, and
+    `GraspStation.diagram` is None); otherwise a diagram named "station" is built.
+    `prefinalize_callback(plant)`
+    may add more models before the plant is finalized.
     """
-    config = config.validate()
-    hand = assemble_hand(hand) if isinstance(hand, str) else hand
+    scenario = scenario.validate()
+    config = scenario.station
+    hand = hand or assemble_hand(scenario.hand, sensing=scenario.sensing)
+    grasp = resolve_plan(scenario) if object_model is None or X_WO is None else None
+    if object_model is None:
+        object_model = load_object(grasp.object, grasp.object_scale)
+    if X_WO is None:
+        X_WO = object_start_pose(grasp, object_model, scenario)
     own_builder = builder is None
     builder = builder or DiagramBuilder()
     plant, scene_graph = AddMultibodyPlant(
@@ -113,6 +141,7 @@ def MakeGraspStation(config: StationConfig, hand: AssembledHand | str,
     robot = add_hand_to_plant(plant, hand, weightless=True)
     contact = dc.replace(config.object_contact, model=config.contact_model)
     object_body = add_object_to_plant(plant, object_model, contact)
+    plant.SetDefaultFloatingBaseBodyPose(object_body, X_WO)
     table = add_table_to_plant(plant, contact)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -config.gravity])
     _exclude_robot_table(plant, scene_graph, robot, table)

@@ -143,3 +143,28 @@ def test_cli_rejects_an_unknown_method_with_the_valid_ones():
     done = run_cli("demo", "--method", "magic")
     assert done.returncode != 0
     assert "valid methods are" in done.stderr and "ours" in done.stderr
+
+
+def test_station_exports_every_plant_port_and_runs():
+    from pydrake.systems.analysis import Simulator
+
+    from coorgrasp_drake.sims.station import MakeGraspStation
+
+    station = MakeGraspStation(GraspScenario())
+    diagram, plant = station.diagram, station.plant
+    assert diagram.get_name() == "station"
+    for i in range(plant.num_output_ports()):
+        assert diagram.HasOutputPort(plant.get_output_port(i).get_name())
+    assert diagram.HasInputPort("robot_desired_state") and diagram.HasOutputPort("robot_state")
+    context = diagram.CreateDefaultContext()
+    n = len(station.hand.joint_names)
+    q = np.zeros(n)
+    q[2] = 0.5  # the hand well above the box
+    station.set_robot_positions(context, q)
+    diagram.GetInputPort("robot_desired_state").FixValue(
+        context, np.r_[station.hand.actuator_order(q), np.zeros(n)])
+    simulator = Simulator(diagram, context)
+    simulator.AdvanceTo(0.5)
+    assert np.allclose(station.robot_positions(context), q, atol=1e-4)  # weightless robot holds
+    z = station.object_pose(context).translation()[2]
+    assert abs(z - 0.04) < 0.01  # the box rests on the table
