@@ -162,7 +162,18 @@ def initial_state_problem(episode: Episode) -> str:
 def run_episode(scenario: GraspScenario, *, grasp: PlannedGrasp | None = None,
                 meshcat: Meshcat | None = None, hand: AssembledHand | None = None,
                 name: str = "") -> EpisodeResult:
-    """Build, check, simulate and evaluate one episode (see the module docstring)."""
+    """Build, check, simulate and evaluate one episode (see the module docstring).
+
+    `scenario.engine == "mujoco"` runs it in the MuJoCo harness instead
+    (`coorgrasp_drake.sims.mujoco_harness.run_mujoco_episode`; no Meshcat there).
+    """
+    if scenario.engine == "mujoco":
+        from coorgrasp_drake.sims.mujoco_harness import run_mujoco_episode  # imports this module
+
+        if meshcat is not None:
+            raise InvalidInput("Meshcat replays need engine 'drake'; pass meshcat=None with "
+                               "engine 'mujoco'")
+        return run_mujoco_episode(scenario, grasp=grasp, hand=hand, name=name)
     start = time.perf_counter()
     episode = build_episode(scenario, grasp, meshcat, hand)
     build_s = time.perf_counter() - start
@@ -224,7 +235,8 @@ def _simulate(episode: Episode, result: EpisodeResult) -> None:
             result.degraded_ticks += 1
         if command is not None and command.solve_time > 0:
             solve_ms.append(1e3 * command.solve_time)
-        if np.isfinite(supervision.balance):
+        fresh = finished_tick is None  # the supervisor decided this tick (not a lift tick)
+        if fresh and np.isfinite(supervision.balance):
             balance_ms.append(1e3 * supervision.balance_time)
         if supervision.finished and finished_tick is None:
             finished_tick = k
