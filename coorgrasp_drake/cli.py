@@ -52,6 +52,78 @@ def _add_demo_parser(subparsers) -> None:
     demo.add_argument("--json", type=pathlib.Path, help="write the result row as JSON")
 
 
+BENCH_DESCRIPTION = """Run a benchmark: hands x methods x grasps x offsets (x 8 directions) x noise.
+
+    coorgrasp bench --hands shadow,allegro,leap_tac3d --methods ours,open_loop,feedback,no_arm,\\
+        independent_forces --grasps dgn_subset --offsets 0,2cm --noise 0,0.1 --engine drake \\
+        --workers 2 --out results/dgn
+
+Rows stream to OUT/episodes.jsonl (one per finished episode, fsynced); rerunning the
+same command resumes a killed run. OUT/manifest.json records versions, machine and
+config. Then `coorgrasp report OUT` writes the tables and charts.
+"""
+
+REPORT_DESCRIPTION = """Tables and charts of a benchmark: RESULTS/report.{md,csv,json} and PNGs.
+
+Table II per engine and offset (SR %, Pos mm, Rot deg, Wrench as mean +- std over
+successes; SR = success / (success + failure + solver_degraded)), the 0 vs 2 cm
+chart (Fig. 8), the noise table (Table V) when several noise levels were run, the
+authors' results on the same grasps (--reference) with per-episode agreement, and
+throughput (wall time per episode, episodes per core-minute, peak memory per worker).
+"""
+
+
+def _add_bench_parser(subparsers) -> None:
+    bench = subparsers.add_parser("bench", help="run a benchmark (resumable; local or Ray)",
+                                  description=BENCH_DESCRIPTION,
+                                  formatter_class=argparse.RawTextHelpFormatter)
+    bench.add_argument("--out", required=True, type=pathlib.Path,
+                       help="results folder (episodes.jsonl, manifest.json)")
+    bench.add_argument("--hands", help="comma list (default: shadow,allegro,leap_tac3d for the "
+                       "dgn_subset, every hand the plans name for a DIR)")
+    bench.add_argument("--methods", default="ours,open_loop,feedback,no_arm,independent_forces",
+                       help="comma list; aliases op, bs1, bs2, bs3 (default: all five)")
+    bench.add_argument("--grasps", default="dgn_subset",
+                       help="'dgn_subset' or a folder of coorgrasp JSON plans")
+    bench.add_argument("--dgn-root", default="", help="the dgn_subset folder (default: found "
+                       "from COORGRASP_DGN_ROOT, MENAGERIE_ROOT or ../shared)")
+    bench.add_argument("--max-grasps", type=int, help="only the first K grasps of every hand")
+    bench.add_argument("--offsets", default="0,2cm", help="object position errors: m, or with "
+                       "a unit (0,2cm); a nonzero offset runs 8 directions (default: 0,2cm)")
+    bench.add_argument("--noise", default="0", help="tactile noise scales, e.g. 0,0.1,0.2")
+    bench.add_argument("--engine", default="drake", help="drake, mujoco or drake,mujoco")
+    bench.add_argument("--workers", type=int, help="local worker processes (default: one per "
+                       "usable core)")
+    bench.add_argument("--episodes-per-worker", type=int, default=100,
+                       help="replace a worker process after this many episodes (pydrake leaks "
+                       "~1-3 MB per episode; 0: never; default 100)")
+    bench.add_argument("--ray", metavar="ADDRESS", help="run as Ray tasks on the cluster at "
+                       "ADDRESS (ray.init(address=...): 'auto', 'host:port', 'ray://...', 'local')")
+    bench.add_argument("--scenario-text", default="{}",
+                       help="YAML overrides of the Defaults scenario for every episode")
+    bench.add_argument("--seed", type=int, default=0,
+                       help="base seed; each episode's seed derives from it and its id")
+    bench.add_argument("--force", action="store_true", help="rerun episodes whose rows in OUT "
+                       "were made with other settings (their rows are replaced)")
+    bench.add_argument("--retry-errors", action="store_true",
+                       help="rerun the episodes whose rows in OUT have status 'error'")
+    bench.add_argument("--dry-run", action="store_true",
+                       help="print how many episodes would run, and exit")
+    bench.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _add_report_parser(subparsers) -> None:
+    report = subparsers.add_parser("report", help="tables and charts of a benchmark",
+                                   description=REPORT_DESCRIPTION,
+                                   formatter_class=argparse.RawTextHelpFormatter)
+    report.add_argument("results", type=pathlib.Path, help="a `coorgrasp bench` --out folder")
+    report.add_argument("--reference", type=pathlib.Path, help="the authors' per_episode.csv "
+                        "(default: the dgn_subset's reference_results/per_episode.csv, e.g. "
+                        "../shared/benchmarks/dgn_subset/..., when it exists)")
+    report.add_argument("--no-reference", action="store_true",
+                        help="leave out the comparison with the authors' results")
+
+
 def _scenario_from_args(args):
     from coorgrasp_drake.sims.scenario import load_scenario
 
@@ -110,14 +182,89 @@ def demo(args) -> int:
     return 0 if result.status in ("success", "failure", "invalid_initialization") else 1
 
 
+def _bench_config(args):
+    from coorgrasp_drake.sims.benchmark import (
+        BenchConfig,
+        parse_noise,
+        parse_offsets,
+        split_list,
+    )
+
+    return BenchConfig(
+        hands=split_list(args.hands, "--hands") if args.hands else None,
+        methods=split_list(args.methods, "--methods"), grasps=args.grasps,
+        offsets=parse_offsets(args.offsets), noise=parse_noise(args.noise),
+        engines=split_list(args.engine, "--engine"), seed=args.seed,
+        max_grasps=args.max_grasps, scenario_text=args.scenario_text, dgn_root=args.dgn_root)
+
+
+def bench(args) -> int:
+    from coorgrasp_drake.exceptions import CoorgraspError
+    from coorgrasp_drake.sims.benchmark import (
+        EPISODES_FILE,
+        enumerate_episodes,
+        resume_counts,
+        run_benchmark,
+    )
+
+    try:
+        config = _bench_config(args)
+        if args.dry_run:
+            specs = enumerate_episodes(config)
+            episodes = args.out / EPISODES_FILE
+            done, stale = resume_counts(specs, episodes)
+            print(f"{len(specs)} episodes, {done} already in {episodes}, "
+                  f"{len(specs) - done} to run"
+                  + (f" ({stale} of them ran with other settings: --force to rerun them, or "
+                     "another --out)" if stale else ""))
+            return 0
+        summary = run_benchmark(config, args.out, workers=args.workers, ray_address=args.ray,
+                                use_ray=args.ray is not None, force=args.force,
+                                retry_errors=args.retry_errors, progress=not args.no_progress,
+                                episodes_per_worker=args.episodes_per_worker)
+    except CoorgraspError as error:
+        print(f"coorgrasp bench: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the finished episodes are in {args.out / EPISODES_FILE}; rerun the "
+              "same command to resume", file=sys.stderr)
+        return 130
+    counts = ", ".join(f"{n} {status}" for status, n in sorted(summary.statuses.items()))
+    print(f"{summary.ran} episodes run in {summary.elapsed_s:.1f} s ({counts or 'none'}), "
+          f"{summary.skipped} already done -> {summary.out / EPISODES_FILE}\n"
+          f"tables: coorgrasp report {summary.out}")
+    return 0
+
+
+def report(args) -> int:
+    from coorgrasp_drake.exceptions import CoorgraspError
+    from coorgrasp_drake.sims.report import default_reference, write_report
+
+    reference = None if args.no_reference else (args.reference or default_reference())
+    try:
+        paths = write_report(args.results, reference=reference)
+    except CoorgraspError as error:
+        print(f"coorgrasp report: error: {error}", file=sys.stderr)
+        return 2
+    for path in paths:
+        print(path)
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="coorgrasp", description=__doc__,
                                      formatter_class=argparse.RawTextHelpFormatter)
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_demo_parser(subparsers)
+    _add_bench_parser(subparsers)
+    _add_report_parser(subparsers)
     args = parser.parse_args(argv)
     if args.command == "demo":
         return demo(args)
+    if args.command == "bench":
+        return bench(args)
+    if args.command == "report":
+        return report(args)
     parser.error(f"unknown command {args.command}")
     return 2
 
