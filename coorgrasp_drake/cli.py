@@ -1,9 +1,14 @@
 """coorgrasp: command-line entry point.
 
     coorgrasp demo [--hand builtin] [--method ours] [--offset 0.02 --direction 0]
-                   [--noise 0.1] [--html replay.html] [--plot episode.png] [--meshcat]
+                   [--noise 0.1] [--engine drake|mujoco] [--html replay.html]
+                   [--plot episode.png] [--meshcat]
+    coorgrasp bench --out RESULTS [--hands ...] [--methods ...] [--engine drake,mujoco] ...
+    coorgrasp report RESULTS
 
-runs one grasp end to end in the Drake station and prints a one-line result.
+`demo` runs one grasp end to end (Drake station by default, or the MuJoCo
+harness) and prints a one-line result; `bench` runs the paper's evaluation and
+`report` turns its results into tables and charts.
 Scenario settings come from a YAML file (--scenario FILE, --scenario-name NAME)
 and YAML overrides (--scenario-text '{station: {contact_model: point}}'), as
 Drake's hardware_sim does; the flags above override both.
@@ -46,6 +51,8 @@ def _add_demo_parser(subparsers) -> None:
     demo.add_argument("--noise", type=float, help="tactile noise scale (std = scale * |f|)")
     demo.add_argument("--seed", type=int, help="random seed of the tactile noise")
     demo.add_argument("--contact", choices=("hydroelastic", "point"), help="contact model")
+    demo.add_argument("--engine", choices=("drake", "mujoco"),
+                      help="physics engine (default drake; mujoco: the cross-check harness)")
     demo.add_argument("--html", type=pathlib.Path, help="write a self-contained Meshcat replay")
     demo.add_argument("--plot", type=pathlib.Path, help="write the Fig. 10 style PNG")
     demo.add_argument("--meshcat", action="store_true", help="serve a live Meshcat view")
@@ -132,7 +139,7 @@ def _scenario_from_args(args):
     else:
         scenario = load_scenario(child_name=args.scenario_name or "Defaults")
     scenario = load_scenario(data=args.scenario_text, defaults=scenario)
-    for field in ("hand", "plan", "method", "offset", "direction", "noise", "seed"):
+    for field in ("engine", "hand", "plan", "method", "offset", "direction", "noise", "seed"):
         value = getattr(args, field)
         if value is not None:
             setattr(scenario, field, value)
@@ -157,6 +164,9 @@ def demo(args) -> int:
         grasp = builtin_top_grasp(args.object)
     grasp = grasp or resolve_plan(scenario)
     meshcat = None
+    if (args.meshcat or args.html) and scenario.engine != "drake":
+        print("--meshcat and --html need --engine drake", file=sys.stderr)
+        return 2
     if args.meshcat or args.html:
         from pydrake.geometry import StartMeshcat
 
