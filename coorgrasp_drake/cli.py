@@ -104,6 +104,9 @@ def _add_bench_parser(subparsers) -> None:
     bench.add_argument("--episodes-per-worker", type=int, default=100,
                        help="replace a worker process after this many episodes (pydrake leaks "
                        "~1-3 MB per episode; 0: never; default 100)")
+    bench.add_argument("--worker-memory-mb", type=float, default=450.0,
+                       help="replace a local worker once its peak memory passes this (MB; "
+                       "0: never; default 450)")
     bench.add_argument("--ray", metavar="ADDRESS", help="run as Ray tasks on the cluster at "
                        "ADDRESS (ray.init(address=...): 'auto', 'host:port', 'ray://...', 'local')")
     bench.add_argument("--scenario-text", default="{}",
@@ -231,7 +234,8 @@ def bench(args) -> int:
         summary = run_benchmark(config, args.out, workers=args.workers, ray_address=args.ray,
                                 use_ray=args.ray is not None, force=args.force,
                                 retry_errors=args.retry_errors, progress=not args.no_progress,
-                                episodes_per_worker=args.episodes_per_worker)
+                                episodes_per_worker=args.episodes_per_worker,
+                                worker_memory_mb=args.worker_memory_mb)
     except CoorgraspError as error:
         print(f"coorgrasp bench: error: {error}", file=sys.stderr)
         return 2

@@ -52,6 +52,9 @@ N_DIRECTIONS = 8
 # Worker processes are replaced after this many episodes: pydrake leaks each episode's diagram
 # (~1-3 MB; RobotLocomotion/drake#24529), so a long-lived worker would keep growing.
 EPISODES_PER_WORKER = 100
+# Replace a local worker once its peak resident memory passes this (MB): pydrake does not free
+# an episode's diagram (~1-3.7 MB per Drake episode, 8.5 MB with the LEAP-Tac3D meshes).
+WORKER_MEMORY_MB = 450.0
 # Scenario fields that every episode sets itself (they are in the episode id, not the hash).
 EPISODE_FIELDS = ("engine", "hand", "plan", "dgn_root", "method", "offset", "direction",
                   "noise", "seed")
@@ -519,12 +522,14 @@ class _LocalWorker:
 
 
 def run_local(tasks: Sequence[dict], workers: int,
-              episodes_per_worker: int = EPISODES_PER_WORKER) -> Iterator[dict]:
+              episodes_per_worker: int = EPISODES_PER_WORKER,
+              worker_memory_mb: float = WORKER_MEMORY_MB) -> Iterator[dict]:
     """Rows of `tasks` as they finish, from `workers` spawned processes (one task at a time each).
 
     A worker that dies mid-episode gives that episode an 'error' row and is
     replaced; a worker is also replaced after `episodes_per_worker` episodes
-    (0: never), since every pydrake episode diagram leaks ~1-3 MB.
+    (0: never) or once its peak memory passes `worker_memory_mb` (0: never),
+    since every pydrake episode diagram leaks a few MB.
     """
     import multiprocessing
     from multiprocessing.connection import wait
@@ -546,7 +551,8 @@ def run_local(tasks: Sequence[dict], workers: int,
                 worker.task = None
                 if not pending:
                     continue
-                if not worker.process.is_alive() or (
+                too_big = worker_memory_mb and (row.get("peak_rss_mb") or 0) > worker_memory_mb
+                if not worker.process.is_alive() or too_big or (
                         episodes_per_worker and worker.episodes >= episodes_per_worker):
                     worker.stop()
                     worker = pool[index] = _LocalWorker(context)
@@ -825,6 +831,7 @@ def run_benchmark(config: BenchConfig, out, *, workers: int | None = None,
                   ray_address: str | None = None, use_ray: bool = False, force: bool = False,
                   retry_errors: bool = False, progress: bool = True,
                   episodes_per_worker: int = EPISODES_PER_WORKER,
+                  worker_memory_mb: float = WORKER_MEMORY_MB,
                   on_row: Callable[[dict], None] | None = None) -> BenchSummary:
     """Run every episode of `config` not yet in OUT/episodes.jsonl (see the module docstring).
 
@@ -849,12 +856,13 @@ def run_benchmark(config: BenchConfig, out, *, workers: int | None = None,
             else os.cpu_count()
         workers = workers or usable or 1
         executor = {"kind": "local", "workers": workers, "cores": min(workers, len(resume.todo))
-                    or workers, "episodes_per_worker": episodes_per_worker}
+                    or workers, "episodes_per_worker": episodes_per_worker,
+                    "worker_memory_mb": worker_memory_mb}
     run = start_manifest(out, config, executor, len(specs), resume)
     env = data_environment(config)
     tasks = [spec.task() | {"env": env} for spec in resume.todo]
     rows = run_ray(tasks, ray_address, episodes_per_worker) if use_ray \
-        else run_local(tasks, workers, episodes_per_worker)
+        else run_local(tasks, workers, episodes_per_worker, worker_memory_mb)
     statuses: Counter = Counter()
     start = time.perf_counter()
     try:

@@ -63,12 +63,27 @@ class Episode:
     X_WO_start: RigidTransform
 
 
+_KINEMATICS: dict[int, tuple[AssembledHand, PlantKinematics]] = {}
+
+
 def controller_kinematics(hand: AssembledHand) -> PlantKinematics:
-    """Contact and palm Jacobians from a robot-only plant of the same model."""
+    """Contact and palm Jacobians from a robot-only plant of the same model.
+
+    One per hand and process: the plant is only read (through its own
+    context), and building it per episode cost time and memory that pydrake
+    does not give back.
+    """
+    cached = _KINEMATICS.get(id(hand))
+    if cached is not None and cached[0] is hand:
+        return cached[1]
     plant = MultibodyPlant(0.0)
     add_hand_to_plant(plant, hand, weightless=True, mujoco_collision_filter=False)
     plant.Finalize()
-    return PlantKinematics(plant, hand.joint_names, hand.palm_body_name)
+    kinematics = PlantKinematics(plant, hand.joint_names, hand.palm_body_name)
+    if len(_KINEMATICS) >= 8:
+        _KINEMATICS.clear()
+    _KINEMATICS[id(hand)] = (hand, kinematics)
+    return kinematics
 
 
 def build_episode(scenario: GraspScenario, grasp: PlannedGrasp | None = None,

@@ -409,3 +409,12 @@ def test_two_hands_two_methods_three_grasps_on_both_engines(tmp_path):
     if reference is not None:
         engines = json.loads((tmp_path / "report.json").read_text())["reference"]["engines"]
         assert engines["drake"]["matched"] == engines["mujoco"]["matched"] == 12
+
+
+def test_workers_over_their_memory_budget_are_replaced(plan_dir, tmp_path):
+    cfg = config(plan_dir, engines=("mujoco",))
+    run_benchmark(cfg, tmp_path / "small", workers=1, progress=False, worker_memory_mb=1.0)
+    pids = [row["worker_pid"] for row in read_rows(tmp_path / "small" / "episodes.jsonl")]
+    assert len(pids) == 3 and len(set(pids)) == 3  # a fresh worker after every episode
+    run_benchmark(cfg, tmp_path / "big", workers=1, progress=False, worker_memory_mb=0)
+    assert len({row["worker_pid"] for row in read_rows(tmp_path / "big" / "episodes.jsonl")}) == 1
