@@ -55,6 +55,9 @@ EPISODES_PER_WORKER = 100
 # Replace a local worker once its peak resident memory passes this (MB): pydrake does not free
 # an episode's diagram (~1-3.7 MB per Drake episode, 8.5 MB with the LEAP-Tac3D meshes).
 WORKER_MEMORY_MB = 450.0
+# ... but not before this many episodes: a worker's base (pydrake, MuJoCo, the hand models:
+# 488 MB with the LEAP-Tac3D meshes) may itself exceed the budget, and a restart costs ~3 s.
+MIN_EPISODES_PER_WORKER = 10
 # Scenario fields that every episode sets itself (they are in the episode id, not the hash).
 EPISODE_FIELDS = ("engine", "hand", "plan", "dgn_root", "method", "offset", "direction",
                   "noise", "seed")
@@ -528,8 +531,9 @@ def run_local(tasks: Sequence[dict], workers: int,
 
     A worker that dies mid-episode gives that episode an 'error' row and is
     replaced; a worker is also replaced after `episodes_per_worker` episodes
-    (0: never) or once its peak memory passes `worker_memory_mb` (0: never),
-    since every pydrake episode diagram leaks a few MB.
+    (0: never) or once its peak memory passes `worker_memory_mb` (0: never) after
+    at least MIN_EPISODES_PER_WORKER episodes, since every pydrake episode
+    diagram leaks a few MB.
     """
     import multiprocessing
     from multiprocessing.connection import wait
@@ -551,7 +555,8 @@ def run_local(tasks: Sequence[dict], workers: int,
                 worker.task = None
                 if not pending:
                     continue
-                too_big = worker_memory_mb and (row.get("peak_rss_mb") or 0) > worker_memory_mb
+                too_big = (worker_memory_mb and worker.episodes >= MIN_EPISODES_PER_WORKER
+                           and (row.get("peak_rss_mb") or 0) > worker_memory_mb)
                 if not worker.process.is_alive() or too_big or (
                         episodes_per_worker and worker.episodes >= episodes_per_worker):
                     worker.stop()

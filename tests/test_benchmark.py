@@ -411,7 +411,8 @@ def test_two_hands_two_methods_three_grasps_on_both_engines(tmp_path):
         assert engines["drake"]["matched"] == engines["mujoco"]["matched"] == 12
 
 
-def test_workers_over_their_memory_budget_are_replaced(plan_dir, tmp_path):
+def test_workers_over_their_memory_budget_are_replaced(plan_dir, tmp_path, monkeypatch):
+    monkeypatch.setattr(benchmark, "MIN_EPISODES_PER_WORKER", 1)
     cfg = config(plan_dir, engines=("mujoco",))
     run_benchmark(cfg, tmp_path / "small", workers=1, progress=False, worker_memory_mb=1.0)
     pids = [row["worker_pid"] for row in read_rows(tmp_path / "small" / "episodes.jsonl")]
