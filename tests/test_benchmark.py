@@ -188,11 +188,12 @@ def test_a_worker_that_dies_gives_its_episode_an_error_row(plan_dir):
     assert "signal 9" in row["message"]
 
 
-def test_the_runner_imports_neither_ray_nor_tqdm_until_used():
+def test_the_runner_imports_neither_ray_nor_tqdm_until_used(tmp_path):
     code = ("import sys, coorgrasp_drake.sims.benchmark, coorgrasp_drake.sims.report, "
             "coorgrasp_drake.cli; print('ray' in sys.modules, 'tqdm' in sys.modules)")
+    # from a neutral folder: `python -c` puts the working directory first on sys.path
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=120)
+                          timeout=120, cwd=tmp_path)
     assert done.stdout.split() == ["False", "False"], done.stderr
 
 
