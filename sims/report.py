@@ -134,16 +134,24 @@ def summarize(rows: Sequence[dict]) -> dict:
            "degraded_lifted": sum(1 for row in rows
                                   if row["status"] == "solver_degraded" and row.get("success")),
            "sr": 100.0 * counts["success"] / denominator if denominator else None}
-    for key in METRICS:
-        mean, std = _mean_std([row[key] for row in successes if row.get(key) is not None])
-        out[f"{key}_mean"], out[f"{key}_std"] = mean, std
+    out |= _success_metrics(rows, successes)
     walls = [row["wall_s"] for row in rows if row.get("wall_s")]
-    out["wall_s_mean"] = statistics.fmean(walls) if walls else None
     out["wall_s_median"] = statistics.median(walls) if walls else None
     busy = sum(row.get("worker_s") or row.get("wall_s") or 0.0 for row in rows)
     out["episodes_per_core_minute"] = 60.0 * len(rows) / busy if busy > 0 else None
     solver = [row["solver_ms_mean"] for row in rows if row.get("solver_ms_mean") is not None]
     out["solver_ms_mean"] = statistics.fmean(solver) if solver else None
+    return out
+
+
+def _success_metrics(rows: Sequence[dict], successes: Sequence[dict]) -> dict:
+    """Mean and population std of each metric over the successes; mean wall time of all."""
+    out = {}
+    for key in METRICS:
+        mean, std = _mean_std([row[key] for row in successes if row.get(key) is not None])
+        out[f"{key}_mean"], out[f"{key}_std"] = mean, std
+    walls = [row["wall_s"] for row in rows if row.get("wall_s")]
+    out["wall_s_mean"] = statistics.fmean(walls) if walls else None
     return out
 
 
@@ -156,12 +164,7 @@ def summarize_reference(rows: Sequence[dict]) -> dict:
            "invalid": counts["invalid"],
            "other": len(rows) - counts["success"] - counts["failure"] - counts["invalid"],
            "sr": 100.0 * counts["success"] / denominator if denominator else None}
-    for key in METRICS:
-        mean, std = _mean_std([row[key] for row in successes if row.get(key) is not None])
-        out[f"{key}_mean"], out[f"{key}_std"] = mean, std
-    walls = [row["wall_s"] for row in rows if row.get("wall_s")]
-    out["wall_s_mean"] = statistics.fmean(walls) if walls else None
-    return out
+    return out | _success_metrics(rows, successes)
 
 
 def _ordered(values: Iterable[str], order: Sequence[str]) -> list[str]:
