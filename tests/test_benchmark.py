@@ -391,24 +391,45 @@ def test_ray_runs_the_same_episodes(plan_dir, tmp_path):
     assert local.statuses == summary.statuses
 
 
-@pytest.mark.slow
-def test_two_hands_two_methods_three_grasps_on_both_engines(tmp_path):
-    pytest.importorskip("coorgrasp_drake.sims.mujoco_harness",
-                        reason="the MuJoCo harness is not in this version")
-    cfg = BenchConfig(hands=("shadow", "allegro"), methods=("ours", "open_loop"),
-                      max_grasps=3, offsets=(0.0,), engines=("drake", "mujoco"))
-    summary = run_benchmark(cfg, tmp_path, workers=2, progress=False)
-    rows = read_rows(tmp_path / "episodes.jsonl")
-    assert summary.ran == len(rows) == 2 * 2 * 3 * 2
-    assert "error" not in summary.statuses, [r["message"] for r in rows if r["message"]]
+def test_two_hands_two_methods_three_grasps_on_both_engines_resume_after_a_kill(tmp_path):
+    """The issue's small benchmark: killed midway, rerun, every row once, the report renders."""
+    pytest.importorskip("coorgrasp_drake.sims.mujoco_harness")
+    if not os.environ.get("MENAGERIE_ROOT"):
+        pytest.skip("MENAGERIE_ROOT unset (tests never download)")
+    out = tmp_path / "results"
+    episodes = out / "episodes.jsonl"
+    script = pathlib.Path(sys.executable).with_name("coorgrasp")
+    command = [str(script), "bench", "--hands", "shadow,allegro", "--methods", "ours,op",
+               "--max-grasps", "3", "--offsets", "0", "--engine", "drake,mujoco",
+               "--workers", "2", "--out", str(out), "--no-progress"]
+    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and process.poll() is None:
+        if episodes.is_file() and episodes.read_text().count("\n") >= 4:
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, process.stderr.read().decode()[-2000:]
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait(30)
+    process.stderr.close()
+    killed = read_rows(episodes)
+    assert 4 <= len(killed) < 24
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = read_rows(episodes)
+    ids = [row["id"] for row in rows]
+    assert len(ids) == len(set(ids)) == 2 * 2 * 3 * 2
+    assert {row["id"] for row in killed} <= set(ids)
+    assert "error" not in {r["status"] for r in rows}, [r["message"] for r in rows]
     assert {r["engine"] for r in rows} == {"drake", "mujoco"}
     reference = REFERENCE_CSV if REFERENCE_CSV.is_file() else None
-    write_report(tmp_path, reference=reference)
-    text = (tmp_path / "report.md").read_text()
+    write_report(out, reference=reference)
+    text = (out / "report.md").read_text()
     for engine in ("drake", "mujoco"):
         assert f"### Table II: {engine}, offset 0 cm" in text
     if reference is not None:
-        engines = json.loads((tmp_path / "report.json").read_text())["reference"]["engines"]
+        engines = json.loads((out / "report.json").read_text())["reference"]["engines"]
         assert engines["drake"]["matched"] == engines["mujoco"]["matched"] == 12
 
 
