@@ -128,10 +128,6 @@ class QpSolution:
     violation: float
     solve_time: float  # s, wall time of update + solve
 
-    @property
-    def finite(self) -> bool:
-        return bool(np.all(np.isfinite(self.x)))
-
 
 def classify(qp: ConicQp, x: np.ndarray, solver_says_success: bool,
              finite: bool | None = None) -> tuple[SolveStatus, float]:

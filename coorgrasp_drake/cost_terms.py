@@ -45,11 +45,6 @@ class Residual:
                                f"identity term, len(b) == {width}")
         return Residual(name, cols, A, b, w)
 
-    def check_weights(self) -> None:
-        """Weights must be finite and >= 0 (checked by tests and on user-made terms)."""
-        if np.any(self.w < 0.0) or not np.all(np.isfinite(self.w)):
-            raise InvalidInput(f"cost term {self.name!r}: weights must be finite and >= 0")
-
     def value(self, x: np.ndarray) -> float:
         z = x[self.cols]
         r = (z if self.A is None else self.A @ z) - self.b

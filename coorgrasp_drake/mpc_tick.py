@@ -56,10 +56,6 @@ class VariableLayout:
         """Normal components of every contact's force."""
         return slice(self.n, self.n + 3 * self.m, 3)
 
-    def f_index(self, axis: int) -> np.ndarray:
-        """Indices of one force axis (0 normal, 1 d, 2 e) of every contact."""
-        return self.n + 3 * np.arange(self.m) + axis
-
     def bounds(self, u_lower: np.ndarray, u_upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lower = np.concatenate([u_lower, np.tile([0.0, -FT_MAX, -FT_MAX], self.m),
                                 np.zeros(self.num_slack)])

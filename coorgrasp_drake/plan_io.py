@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.json_files import read_json
 from coorgrasp_drake.plan import POSES, GraspPlan
 
 FORMAT = "coorgrasp-plan/1"
@@ -151,11 +152,7 @@ def plan_to_json(grasp: PlannedGrasp) -> dict:
 def load_plan(path) -> PlannedGrasp:
     """A plan from our JSON format; relative mesh paths are relative to the file."""
     path = pathlib.Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise InvalidInput(f"{path}: not valid JSON ({error})") from None
-    return plan_from_json(data, path.parent, str(path))
+    return plan_from_json(read_json(path), path.parent, str(path))
 
 
 def save_plan(grasp: PlannedGrasp, path) -> None:

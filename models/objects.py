@@ -29,7 +29,6 @@ its older one used directory order, which changed one result).
 from __future__ import annotations
 
 import dataclasses as dc
-import json
 import math
 import pathlib
 
@@ -37,6 +36,7 @@ import numpy as np
 import trimesh
 
 from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.json_files import read_json
 from coorgrasp_drake.plan_io import PRIMITIVES, ObjectDescription
 
 DEFAULT_MASS = 0.1  # kg, the reference's obj_mass
@@ -332,10 +332,7 @@ def mesh_object_files(mesh_dir) -> tuple[list[pathlib.Path], pathlib.Path]:
 def unit_volume(info_path) -> float:
     """v = mass / (density scale^3) from a simplified.json: the unit-scale volume, m^3."""
     info_path = pathlib.Path(info_path)
-    try:
-        info = json.loads(info_path.read_text())
-    except json.JSONDecodeError as error:
-        raise InvalidInput(f"{info_path}: not valid JSON ({error})") from None
+    info = read_json(info_path)
     values = {}
     for key in ("mass", "density", "scale"):
         if key not in info:

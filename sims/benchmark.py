@@ -264,9 +264,10 @@ def grasp_sets(config: BenchConfig) -> dict[str, list[tuple[str, dict]]]:
     from coorgrasp_drake.plan_io import load_plan, plan_to_json
 
     if config.grasps == DGN_SUBSET:
-        from coorgrasp_drake.sims.plans import default_dgn_root, dgn_grasps
+        from coorgrasp_drake.data_paths import dgn_root
+        from coorgrasp_drake.sims.plans import dgn_grasps
 
-        root = str(default_dgn_root(config.dgn_root).resolve())
+        root = str(dgn_root(config.dgn_root).resolve())
         out = {}
         for hand in config.hands or DEFAULT_HANDS:
             try:

@@ -79,14 +79,9 @@ def builtin_top_grasp(description: ObjectDescription | None = None, xy=(0.6, 0.0
     return PlannedGrasp(plan, "builtin", description, object_pose, 1.0, source="computed")
 
 
-def default_dgn_root(configured: str = "") -> pathlib.Path:
-    """The dgn_subset folder (see coorgrasp_drake.data_paths.dgn_root)."""
-    return dgn_root(configured)
-
-
 def dgn_grasps(hand: str, root: str = "") -> list[PlannedGrasp]:
     """Every dgn_subset grasp of `hand` (shadow, allegro, leap_tac3d)."""
-    path = default_dgn_root(root) / "grasps" / f"{hand}.jsonl"
+    path = dgn_root(root) / "grasps" / f"{hand}.jsonl"
     if not path.is_file():
         raise InvalidInput(f"no dgn_subset grasps for hand {hand!r} ({path} missing); "
                            "the subset has shadow, allegro and leap_tac3d")

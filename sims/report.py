@@ -70,10 +70,10 @@ def load_results(results: pathlib.Path) -> tuple[list[dict], dict]:
 
 def default_reference() -> pathlib.Path | None:
     """The authors' per_episode.csv beside the dgn_subset grasps, if it exists."""
-    from coorgrasp_drake.sims.plans import default_dgn_root
+    from coorgrasp_drake.data_paths import dgn_root
 
     try:
-        path = default_dgn_root() / "reference_results" / "per_episode.csv"
+        path = dgn_root() / "reference_results" / "per_episode.csv"
     except InvalidInput:
         return None
     return path if path.is_file() else None

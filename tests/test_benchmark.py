@@ -229,21 +229,26 @@ def _bench_command(plan_dir, out: pathlib.Path, workers: int) -> list[str]:
             "--workers", str(workers), "--out", str(out), "--no-progress"]
 
 
-def test_a_killed_benchmark_resumes_with_every_episode_exactly_once(plan_dir, tmp_path):
-    out = tmp_path / "results"
-    episodes = out / "episodes.jsonl"
-    command = _bench_command(plan_dir, out, workers=2)
-    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True,
+def _run_until_rows_then_kill(command, cwd, episodes: pathlib.Path, rows: int, timeout: float):
+    """Start the benchmark, wait for `rows` finished episodes, then SIGKILL it and its workers."""
+    process = subprocess.Popen(command, cwd=cwd, start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and process.poll() is None:
-        if episodes.is_file() and episodes.read_text().count("\n") >= 3:
+        if episodes.is_file() and episodes.read_text().count("\n") >= rows:
             break
         time.sleep(0.05)
     assert process.poll() is None, process.stderr.read().decode()[-2000:]
     os.killpg(process.pid, signal.SIGKILL)  # the runner and its workers (our own group)
     process.wait(30)
     process.stderr.close()
+
+
+def test_a_killed_benchmark_resumes_with_every_episode_exactly_once(plan_dir, tmp_path):
+    out = tmp_path / "results"
+    episodes = out / "episodes.jsonl"
+    command = _bench_command(plan_dir, out, workers=2)
+    _run_until_rows_then_kill(command, tmp_path, episodes, rows=3, timeout=120)
     killed = read_rows(episodes)
     assert 3 <= len(killed) < 36
     with episodes.open("a") as handle:  # as if the kill had hit in the middle of a write
@@ -402,17 +407,7 @@ def test_two_hands_two_methods_three_grasps_on_both_engines_resume_after_a_kill(
     command = [str(script), "bench", "--hands", "shadow,allegro", "--methods", "ours,op",
                "--max-grasps", "3", "--offsets", "0", "--engine", "drake,mujoco",
                "--workers", "2", "--out", str(out), "--no-progress"]
-    process = subprocess.Popen(command, cwd=tmp_path, start_new_session=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and process.poll() is None:
-        if episodes.is_file() and episodes.read_text().count("\n") >= 4:
-            break
-        time.sleep(0.05)
-    assert process.poll() is None, process.stderr.read().decode()[-2000:]
-    os.killpg(process.pid, signal.SIGKILL)
-    process.wait(30)
-    process.stderr.close()
+    _run_until_rows_then_kill(command, tmp_path, episodes, rows=4, timeout=240)
     killed = read_rows(episodes)
     assert 4 <= len(killed) < 24
     done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=600)
