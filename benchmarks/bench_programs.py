@@ -8,9 +8,14 @@ is solved by:
              one Clarabel solve (exact second-order cones), per tick
   osqp       the same programs with Drake's OSQP (pure QPs only: approach)
   pyramid    the grasp and balance programs with a 4-face friction pyramid + OSQP
-  slsqp      scipy SLSQP on the same arrays, ftol 1e-6, maxiter 200, analytic
-             gradients, x0 = [0; f_meas] (the paper's / authors' setting)
-  slsqp-1e-10  SLSQP tightened until it is about as accurate as Clarabel
+  slsqp      scipy SLSQP, ftol 1e-6, maxiter 200, analytic gradients,
+             x0 = [0; f_meas] (the paper's / authors' setting), on the paper's
+             form of each program: in the grasp MPC every joint's step is a
+             variable (the frozen arm's held at 0 by its bounds), where ours
+             leaves frozen and untouched joints out of x
+  slsqp-1e-10  the same, tightened until it is about as accurate as Clarabel
+  slsqp-1e-10-ours  SLSQP at that accuracy on our own (reduced) grasp arrays:
+             solver against solver on one formulation
 
 Accuracy is measured against Clarabel at 1e-10 tolerances on the same problem:
 worst relative cost excess and worst constraint violation over the sequence.
@@ -36,29 +41,36 @@ from coorgrasp_drake.config import ApproachConfig, GraspConfig
 from coorgrasp_drake.conic_qp import ConicQp, SolveStatus
 from coorgrasp_drake.drake_program import ProgramCache
 from coorgrasp_drake.grasp_mpc import grasp_qp
+from coorgrasp_drake.mpc_tick import TickProgram
 from coorgrasp_drake.runtime import single_threaded_blas
 from coorgrasp_drake.slsqp import solve_slsqp
 from coorgrasp_drake.synthetic import SyntheticGrasp
 
 HANDS = {"shadow (6+22)": 22, "allegro/leap (6+16)": 16}
+NUM_ARM = 6
 CONTACTS = (2, 5, 8)
 PROGRAMS = ("balance", "approach", "grasp")
 
 
-def build(program: str, tick, contacts, cone: str = "soc") -> ConicQp:
-    """The program's arrays for one tick (assembly is part of the timed work)."""
+def build(program: str, tick, contacts, cone: str = "soc", reduce: bool = True):
+    """The program for one tick (assembly is part of the timed work).
+
+    `reduce=False` is the paper's form of the grasp program (every joint in x).
+    """
     if program == "balance":
-        return balance_qp(contacts, 0.3, cone)
+        return TickProgram(balance_qp(contacts, 0.3, cone), None, list)
     if program == "approach":
-        return approach_qp(tick, ApproachConfig(), 6, 0.0)[0]
-    return grasp_qp(tick, GraspConfig(), 6, 0.0, friction_cone=cone)[0]
+        return approach_qp(tick, ApproachConfig(), NUM_ARM, 0.0)
+    return grasp_qp(tick, GraspConfig(), NUM_ARM, 0.0, friction_cone=cone, reduce=reduce)
 
 
 def initial_guess(program: str, qp: ConicQp, tick) -> np.ndarray:
-    if program == "balance":
-        return np.zeros(qp.H.shape[0])  # the reference starts its balance SLSQP at 0
-    slack = qp.H.shape[0] - tick.n - len(tick.f_meas)
-    return np.r_[np.zeros(tick.n), tick.f_meas, np.zeros(slack)]
+    """x0 = [0; f_meas; 0] as the reference starts SLSQP (0 for the balance program)."""
+    x0 = np.zeros(qp.H.shape[0])
+    if program != "balance":
+        f = qp.cone_starts[0] if qp.cone_starts else qp.H.shape[0] - len(tick.f_meas)
+        x0[f : f + len(tick.f_meas)] = tick.f_meas
+    return x0
 
 
 class TightClarabel:
@@ -96,15 +108,21 @@ class Row:
         return 1e3 * float(np.percentile(self.times, 95))
 
 
-def run_method(method, program, ticks, instances, reference_costs, references):
+def run_method(method, program, ticks, instances, reference_costs):
+    """Time one method over the sequence; accuracy on the program it solved.
+
+    The paper's form of the grasp program has the same optimal cost as ours, so
+    both are measured against the one reference optimum.
+    """
     times, cost_error, violation, failures = [], 0.0, 0.0, 0
     cone = "pyramid" if method == "pyramid" else "soc"
+    paper_form = method in ("slsqp", "slsqp-1e-10")
     cache = ProgramCache("osqp" if method in ("osqp", "pyramid") else "clarabel")
     for index, (tick, contacts) in enumerate(zip(ticks, instances, strict=True)):
         start = time.perf_counter()
-        qp = build(program, tick, contacts, cone)
+        qp = build(program, tick, contacts, cone, reduce=not paper_form).qp
         if method.startswith("slsqp"):
-            ftol, maxiter = (1e-10, 1000) if method == "slsqp-1e-10" else (1e-6, 200)
+            ftol, maxiter = (1e-6, 200) if method == "slsqp" else (1e-10, 1000)
             solution = solve_slsqp(qp, initial_guess(program, qp, tick), ftol=ftol,
                                    maxiter=maxiter)
         else:
@@ -115,12 +133,10 @@ def run_method(method, program, ticks, instances, reference_costs, references):
         times.append(elapsed)
         if solution.status is not SolveStatus.SOLVED:
             failures += 1
-        reference_qp = references[index]
         if method != "pyramid":  # the pyramid is a different (smaller) feasible set
-            excess = reference_qp.cost(solution.x) - reference_costs[index]
+            excess = qp.cost(solution.x) - reference_costs[index]
             cost_error = max(cost_error, excess / max(abs(reference_costs[index]), 1e-6))
-        violation = max(violation, reference_qp.violation(solution.x) if method != "pyramid"
-                        else qp.violation(solution.x))
+        violation = max(violation, qp.violation(solution.x))
     return times, cost_error, violation, failures
 
 
@@ -130,7 +146,8 @@ def methods_for(program: str) -> tuple[str, ...]:
         methods.append("osqp")
     else:
         methods.append("pyramid")
-    return (*methods, "slsqp", "slsqp-1e-10")
+    slsqp = ("slsqp", "slsqp-1e-10")
+    return (*methods, *slsqp, "slsqp-1e-10-ours") if program == "grasp" else (*methods, *slsqp)
 
 
 def main():
@@ -156,13 +173,13 @@ def main():
         grasp = program == "grasp"
         ticks = list(synthetic.sequence(ticks_per_case, grasp=grasp, hand_only=grasp))
         instances = [synthetic.contacts(0.05 * k) for k in range(ticks_per_case)]
-        references = [build(program, t, c) for t, c in zip(ticks, instances, strict=True)]
+        references = [build(program, t, c).qp for t, c in zip(ticks, instances, strict=True)]
         reference_costs = [reference.solve(qp).cost for qp in references]
         start = time.perf_counter()
         ProgramCache("clarabel").get(references[0].structure)
         build_times.append(time.perf_counter() - start)
         for method in methods_for(program):
-            result = run_method(method, program, ticks, instances, reference_costs, references)
+            result = run_method(method, program, ticks, instances, reference_costs)
             rows.append(Row(hand, program, m, method, *result))
     print_table(rows, build_times, ticks_per_case)
 
@@ -196,6 +213,11 @@ def print_table(rows, build_times, ticks):
         print(f"{program} MPC (drake): worst median {worst:.3f} ms (target <= 1 ms); faster than "
               f"SLSQP by {min(paper):.1f}x-{max(paper):.1f}x at the paper's ftol 1e-6 and by "
               f"{min(matched):.1f}x-{max(matched):.1f}x at matched accuracy (target >= 15x).")
+        if program == "grasp":
+            same = [by_case[(r.hand, r.program, r.contacts)]["slsqp-1e-10-ours"].median_ms
+                    / r.median_ms for r in ours]
+            print(f"grasp MPC (drake) vs SLSQP at matched accuracy on our own arrays (no arm "
+                  f"variables): {min(same):.1f}x-{max(same):.1f}x.")
 
 if __name__ == "__main__":
     main()

@@ -22,22 +22,10 @@ from coorgrasp_drake.config import ApproachConfig, SolverConfig
 from coorgrasp_drake.conic_qp import ConicQp
 from coorgrasp_drake.cost_terms import QuadraticCostBuilder, Residual
 from coorgrasp_drake.drake_program import ProgramCache
-from coorgrasp_drake.mpc_tick import MpcSolution, MpcTick, VariableLayout, solve_mpc
+from coorgrasp_drake.mpc_tick import MpcSolution, MpcTick, TickProgram, VariableLayout, solve_mpc
 
 # Makes the optimum unique when some force components are unconstrained.
 _REGULARIZATION = 1e-10
-
-
-def common_motion_terms(tick: MpcTick, layout: VariableLayout, hand: slice,
-                        guide_weights, velocity_weights,
-                        acceleration_weight: float) -> list[Residual]:
-    """Guide (hand joints), velocity and acceleration terms, shared by both MPCs."""
-    u = layout.u
-    return [
-        Residual.make("guide", hand, None, (tick.q_ref - tick.q_d)[hand], guide_weights),
-        Residual.make("velocity", u, None, np.zeros(layout.n), velocity_weights),
-        Residual.make("acceleration", u, None, tick.u_prev, acceleration_weight),
-    ]
 
 
 def model_rows(tick: MpcTick, layout: VariableLayout,
@@ -50,18 +38,17 @@ def model_rows(tick: MpcTick, layout: VariableLayout,
 
 
 def approach_qp(tick: MpcTick, config: ApproachConfig, num_arm: int, slack_weight: float,
-                joint_names: Sequence[str] = ()) -> tuple[ConicQp, VariableLayout,
-                                                          QuadraticCostBuilder]:
-    """The approach program of this tick as arrays (no Drake)."""
+                joint_names: Sequence[str] = ()) -> TickProgram:
+    """The approach program of this tick as arrays (no Drake), with its cost terms."""
     n, m = tick.n, tick.m
     layout = VariableLayout(n, m, 1 if (m and slack_weight > 0) else 0)
     hand = slice(num_arm, n)
-    cost = QuadraticCostBuilder(layout.num_vars)
-    for term in common_motion_terms(tick, layout, hand, config.guide_weight,
-                                    config.velocity_weight,
-                                    config.acceleration_weight):
-        cost.add(term)
     u = layout.u
+    cost = QuadraticCostBuilder(layout.num_vars)
+    cost.add(Residual.make("guide", hand, None, (tick.q_ref - tick.q_d)[hand],
+                           config.guide_weight))
+    cost.add(Residual.make("velocity", u, None, np.zeros(n), config.velocity_weight))
+    cost.add(Residual.make("acceleration", u, None, tick.u_prev, config.acceleration_weight))
     if tick.palm is not None:
         e0, E = tick.palm
         cost.add(Residual.make("palm", u, E, -e0, np.asarray(config.palm_weights)))
@@ -84,7 +71,7 @@ def approach_qp(tick: MpcTick, config: ApproachConfig, num_arm: int, slack_weigh
         x_lb=x_lb, x_ub=x_ub, var_names=layout.names(joint_names) if joint_names else (),
         constant=cost.constant,
     )
-    return qp, layout, cost
+    return TickProgram(qp, layout, lambda: cost.terms)
 
 
 class ApproachMpc:

@@ -15,6 +15,7 @@ the paper does, for benchmarks and cross-checks.
 from __future__ import annotations
 
 import enum
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,6 +60,12 @@ class ConicQp:
 
     def __post_init__(self):
         n = self.H.shape[0]
+        m_eq, m_in = len(self.b_eq), len(self.lb_in)
+        if (self.H.shape, self.c.shape, self.A_eq.shape, self.A_in.shape, self.ub_in.shape,
+                self.x_lb.shape, self.x_ub.shape) == ((n, n), (n,), (m_eq, n), (m_in, n),
+                                                      (m_in,), (n,), (n,)) \
+                and all(0 <= k <= n - 3 for k in self.cone_starts):
+            return  # the common case, checked in one comparison (this runs every tick)
         shapes = {
             "H": (self.H.shape, (n, n)),
             "c": (self.c.shape, (n,)),
@@ -74,7 +81,7 @@ class ConicQp:
         if any(k < 0 or k + 3 > n for k in self.cone_starts):
             raise InvalidInput(f"ConicQp.cone_starts {self.cone_starts} out of range for {n} vars")
 
-    @property
+    @functools.cached_property
     def structure(self) -> QpStructure:
         return QpStructure(
             self.H.shape[0],
@@ -88,18 +95,30 @@ class ConicQp:
     def cost(self, x: np.ndarray) -> float:
         return float(0.5 * x @ self.H @ x + self.c @ x + self.constant)
 
-    def violation(self, x: np.ndarray) -> float:
-        """Largest violation of any constraint at x (0 when feasible)."""
-        parts = [self.x_lb - x, x - self.x_ub]
+    def violation(self, x: np.ndarray, *, within_bounds: bool = False) -> float:
+        """Largest violation of any constraint at x (0 when feasible).
+
+        `within_bounds`: the caller has clipped x to [x_lb, x_ub]; skip that check.
+        """
+        worst = 0.0
+        if not within_bounds:
+            worst = max(worst, float(np.max(self.x_lb - x)), float(np.max(x - self.x_ub)))
         if len(self.b_eq):
-            parts.append(np.abs(self.A_eq @ x - self.b_eq))
+            worst = max(worst, float(np.max(np.abs(self.A_eq @ x - self.b_eq))))
         if len(self.lb_in):
             Ax = self.A_in @ x
-            parts += [self.lb_in - Ax, Ax - self.ub_in]
+            worst = max(worst, float(np.max(self.lb_in - Ax)), float(np.max(Ax - self.ub_in)))
         if self.cone_starts:
-            k = np.asarray(self.cone_starts)
-            parts.append(np.hypot(x[k + 1], x[k + 2]) - self.mu * x[k])
-        return max(float(np.max(np.concatenate(parts))), 0.0)
+            f = self._cone_forces(x)
+            worst = max(worst, float(np.max(np.hypot(f[:, 1], f[:, 2]) - self.mu * f[:, 0])))
+        return worst
+
+    def _cone_forces(self, x: np.ndarray) -> np.ndarray:
+        """(cones, 3) the variables under each cone (a view when they are consecutive)."""
+        k = self.cone_starts
+        if k == tuple(range(k[0], k[0] + 3 * len(k), 3)):
+            return x[k[0] : k[0] + 3 * len(k)].reshape(-1, 3)
+        return x[np.add.outer(np.asarray(k), np.arange(3))]
 
 
 class SolveStatus(enum.Enum):
@@ -130,11 +149,12 @@ class QpSolution:
 
 
 def classify(qp: ConicQp, x: np.ndarray, solver_says_success: bool,
-             finite: bool | None = None) -> tuple[SolveStatus, float]:
+             finite: bool | None = None, within_bounds: bool = False
+             ) -> tuple[SolveStatus, float]:
     """Apply the acceptance rule: success and every constraint within tolerance."""
     if not (np.all(np.isfinite(x)) if finite is None else finite):
         return SolveStatus.FAILED, float("inf")
-    violation = qp.violation(x)
+    violation = qp.violation(x, within_bounds=within_bounds)
     if not solver_says_success:
         return SolveStatus.FAILED, violation
     if violation > max(EQUALITY_TOL, INEQUALITY_TOL):

@@ -8,13 +8,14 @@ independent force tracking) has the form
 
 so one `Residual` type carries them all, contributes (H, c) to the program's
 single quadratic cost, and evaluates its own value for the per-term cost
-breakdown that every solve reports. `A = None` means the identity (the
-guide, velocity and acceleration terms), which skips the matrix products:
-assembly runs every tick and is timed with the solve.
+breakdown that every solve reports (`CostBreakdown`, evaluated only when read).
+`A = None` means the identity (the guide, velocity and acceleration terms),
+which skips the matrix products.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,7 +89,42 @@ class QuadraticCostBuilder:
         block[diagonal, diagonal] += 2.0 * weight
 
     def breakdown(self, x: np.ndarray) -> dict[str, float]:
-        out: dict[str, float] = {}
-        for term in self.terms:
-            out[term.name] = out.get(term.name, 0.0) + term.value(x)
-        return out
+        return breakdown(self.terms, x)
+
+
+def breakdown(terms: Iterable[Residual], x: np.ndarray) -> dict[str, float]:
+    """Value of each named term at x (terms of the same name are summed)."""
+    out: dict[str, float] = {}
+    for term in terms:
+        out[term.name] = out.get(term.name, 0.0) + term.value(x)
+    return out
+
+
+class CostBreakdown(Mapping):
+    """Per-term costs at x, computed on first read.
+
+    Every solve reports one, but nothing on the control path reads it, so the
+    terms are not even built unless someone looks (a test, a notebook, a log).
+    """
+
+    def __init__(self, terms: Callable[[], Iterable[Residual]], x: np.ndarray):
+        self._terms = terms
+        self._x = x
+        self._values: dict[str, float] | None = None
+
+    def _evaluated(self) -> dict[str, float]:
+        if self._values is None:
+            self._values = breakdown(self._terms(), self._x)
+        return self._values
+
+    def __getitem__(self, name: str) -> float:
+        return self._evaluated()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._evaluated())
+
+    def __len__(self) -> int:
+        return len(self._evaluated())
+
+    def __repr__(self) -> str:
+        return f"CostBreakdown({self._evaluated()!r})"

@@ -9,6 +9,7 @@ bindings and calls the one solver object it owns.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -27,7 +28,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from coorgrasp_drake.conic_qp import ConicQp, QpSolution, QpStructure, classify
+from coorgrasp_drake.conic_qp import ConicQp, QpSolution, QpStructure, SolveStatus, classify
 from coorgrasp_drake.exceptions import ConfigError
 
 SOLVERS = ("auto", "clarabel", "osqp", "scs")
@@ -47,9 +48,11 @@ def make_solver(name: str, has_cones: bool, log_file: str = ""):
     """The solver object and options for `name`; 'auto' is Clarabel.
 
     Measured in benchmarks/bench_programs.py: Clarabel is exact on cones and
-    QPs at well under 1 ms per tick. OSQP (eps 1e-5, polished) is about a third
-    faster on pure QPs, but Drake's OSQP prints a line to stdout on many solves,
-    so it is opt-in.
+    QPs at well under 1 ms per tick. Its iterative refinement of every KKT solve
+    is off: on these small, equilibrated programs it changed no optimum (cost
+    and violation as with it, against a 1e-10 reference) and cost a fifth of
+    the solve. OSQP (eps 1e-5, polished) is about a third faster on pure QPs,
+    but Drake's OSQP prints a line to stdout on many solves, so it is opt-in.
     """
     if name not in SOLVERS:
         raise ConfigError("solver.name", name, f"choose one of {', '.join(SOLVERS)}")
@@ -61,6 +64,8 @@ def make_solver(name: str, has_cones: bool, log_file: str = ""):
         )
     solver = {"clarabel": ClarabelSolver, "osqp": OsqpSolver, "scs": ScsSolver}[name]()
     options = SolverOptions()
+    if name == "clarabel":
+        options.SetOption(solver.solver_id(), "iterative_refinement_enable", False)
     if name == "osqp":
         for key, value in (("eps_abs", 1e-5), ("eps_rel", 1e-5), ("polishing", 1),
                            ("verbose", 0)):
@@ -105,6 +110,8 @@ class DrakeConicProgram:
         self.handles = ProgramHandles(cost, equality, inequality, bounds)
         self.solver, self.options = make_solver(solver, bool(structure.cone_starts), log_file)
         self.solver_name = self.solver.solver_id().name()
+        # Clarabel (interior point) cannot start from a guess; converting one costs time.
+        self.uses_initial_guess = self.solver_name != "Clarabel"
 
     def update(self, qp: ConicQp) -> None:
         """Push the numbers of `qp` into the kept bindings (no rebuild)."""
@@ -121,14 +128,18 @@ class DrakeConicProgram:
     def solve(self, qp: ConicQp, x0: np.ndarray | None = None) -> QpSolution:
         """Update, solve, and classify; never raises on solver failure."""
         start = time.perf_counter()
+        if not self.structure.num_vars:  # everything was decided outside the program
+            return QpSolution(np.zeros(0), SolveStatus.SOLVED, self.solver_name, "nothing to solve",
+                              qp.constant, 0.0, time.perf_counter() - start)
         self.update(qp)
-        result = self.solver.Solve(self.prog, x0, self.options)
-        x = np.array(result.get_x_val(), dtype=float)  # variables were created in order
+        result = self.solver.Solve(self.prog, x0 if self.uses_initial_guess else None,
+                                   self.options)
+        x = result.get_x_val()  # a fresh array; the variables were created in order
         elapsed = time.perf_counter() - start
-        finite = bool(np.all(np.isfinite(x)))
+        finite = math.isfinite(x.sum())  # any NaN or inf makes the sum non-finite
         if finite:
-            x = np.clip(x, qp.x_lb, qp.x_ub)  # interior-point iterates sit 1e-9 off bounds
-        status, violation = classify(qp, x, result.is_success(), finite)
+            np.clip(x, qp.x_lb, qp.x_ub, out=x)  # interior-point iterates sit 1e-9 off bounds
+        status, violation = classify(qp, x, result.is_success(), finite, within_bounds=finite)
         return QpSolution(x, status, self.solver_name, result.get_solution_result().name,
                           qp.cost(x) if finite else float("nan"), violation, elapsed)
 

@@ -1,8 +1,11 @@
 """What both MPCs consume each tick, and the decision-variable layout they share.
 
 Decision variables (paper Sec. IV-B): x = [u (n); f_next (3m); slack], where
-u = q_d,next - q_d is the command step over all joints (arm first) and f_next
-the predicted contact forces in the measured contact frames. The optional
+u = q_d,next - q_d is the command step (arm first) and f_next the predicted
+contact forces in the measured contact frames. A program may leave joints out
+of x when their step is decided without it (the frozen arm while grasping,
+fingers that touch nothing): `TickProgram.joints` says which joints x holds.
+The optional
 slack carries the exact (L1) penalty that keeps the force-sum row feasible;
 it is only added when the hard program fails (`solve_mpc`), because the large
 penalty weight slows the interior-point solve by about half.
@@ -12,13 +15,13 @@ from __future__ import annotations
 
 import dataclasses as dc
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from coorgrasp_drake.conic_qp import ConicQp, QpSolution, SolveStatus
-from coorgrasp_drake.cost_terms import QuadraticCostBuilder
+from coorgrasp_drake.cost_terms import CostBreakdown, Residual
 from coorgrasp_drake.drake_program import ProgramCache
 
 # Force ranges of the reference (its SLSQP bounds): f_n in [0, 100], f_t in [-50, 50] N.
@@ -28,7 +31,7 @@ FT_MAX = 50.0
 
 @dataclass(frozen=True)
 class VariableLayout:
-    """Index blocks of x for n joints, m contacts and `num_slack` slack variables."""
+    """Index blocks of x for n joint steps, m contacts and `num_slack` slack variables."""
 
     n: int
     m: int
@@ -126,7 +129,7 @@ class MpcSolution:
     f: np.ndarray
     status: SolveStatus
     qp: QpSolution
-    costs: dict
+    costs: Mapping[str, float]
     force_slack: float
 
 
@@ -154,18 +157,48 @@ def step_bounds(q_d, q_lower, q_upper, v_max, dt, frozen=None) -> tuple[np.ndarr
     return lower, upper
 
 
-def solution_from_qp(qp_solution: QpSolution, layout: VariableLayout, costs: dict,
-                     relaxed_tol: float = 1e-4) -> MpcSolution:
-    """Split x into (u, f), and mark RELAXED when the force-sum slack had to give."""
-    x = qp_solution.x
-    slack = float(np.sum(np.abs(x[layout.slack]))) if layout.num_slack else 0.0
-    status = qp_solution.status
-    if status is SolveStatus.SOLVED and slack > relaxed_tol:
-        status = SolveStatus.RELAXED
-    return MpcSolution(x[layout.u].copy(), x[layout.f].copy(), status, qp_solution, costs, slack)
+@dataclass(frozen=True, eq=False)
+class TickProgram:
+    """One tick's program: its arrays, where things sit in x, and its cost term by term.
+
+    Attributes:
+        qp: the arrays to solve.
+        layout: index blocks of x.
+        terms: builds the cost's Residuals over z = [u (every joint); f_next] (the
+            paper's variables), for the per-term breakdown; called only when read.
+        joints: the robot joints whose steps x holds (None: all, in order).
+        step_outside: (n,) the steps of the joints not in x, decided without the
+            solver (0 for frozen joints, the closed-form optimum for decoupled ones).
+    """
+
+    qp: ConicQp
+    layout: VariableLayout
+    terms: Callable[[], list[Residual]]
+    joints: np.ndarray | None = None
+    step_outside: np.ndarray | None = None
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        """The command step u over every joint, (n,)."""
+        if self.joints is None:
+            return x[self.layout.u].copy()
+        u = self.step_outside.copy()
+        u[self.joints] = x[self.layout.u]
+        return u
+
+    def solution(self, qp_solution: QpSolution, relaxed_tol: float = 1e-4) -> MpcSolution:
+        """Split x into (u, f), and mark RELAXED when the force-sum slack had to give."""
+        x, layout = qp_solution.x, self.layout
+        slack = float(np.sum(np.abs(x[layout.slack]))) if layout.num_slack else 0.0
+        status = qp_solution.status
+        if status is SolveStatus.SOLVED and slack > relaxed_tol:
+            status = SolveStatus.RELAXED
+        u, f = self.step(x), x[layout.f].copy()
+        costs = CostBreakdown(self.terms, np.concatenate([u, f]))
+        return MpcSolution(u, f, status, qp_solution, costs, slack)
 
 
-Builder = Callable[[float], tuple[ConicQp, VariableLayout, QuadraticCostBuilder]]
+# build(slack_weight) -> the tick's program, with or without the force-sum slack
+Builder = Callable[[float], TickProgram]
 
 
 def solve_mpc(build: Builder, programs: ProgramCache, f_meas: np.ndarray,
@@ -173,18 +206,18 @@ def solve_mpc(build: Builder, programs: ProgramCache, f_meas: np.ndarray,
     """Solve the hard program; if it fails and slack is allowed, the relaxed one.
 
     `build(slack_weight)` returns the program's arrays; the relaxed solve's time
-    is added to the hard one's, so the reported time is what the tick cost.
+    is added to the hard one's, so the reported time is what the tick cost. The
+    per-term cost breakdown is evaluated only when someone reads it.
     """
-    qp, layout, cost = build(0.0)
-    solution = programs.solve(qp, _initial_guess(layout, f_meas))
+    hard = build(0.0)
+    solution = programs.solve(hard.qp, _initial_guess(hard.layout, f_meas))
     if solution.status.ok or slack_weight <= 0:
-        return solution_from_qp(solution, layout, cost.breakdown(solution.x))
-    qp_soft, layout_soft, cost_soft = build(slack_weight)
-    if layout_soft.num_slack == 0:
-        return solution_from_qp(solution, layout, cost.breakdown(solution.x))
-    relaxed = programs.solve(qp_soft, _initial_guess(layout_soft, f_meas))
-    relaxed = dc.replace(relaxed, solve_time=relaxed.solve_time + solution.solve_time)
-    return solution_from_qp(relaxed, layout_soft, cost_soft.breakdown(relaxed.x))
+        return hard.solution(solution)
+    soft = build(slack_weight)
+    if soft.layout.num_slack == 0:
+        return hard.solution(solution)
+    relaxed = programs.solve(soft.qp, _initial_guess(soft.layout, f_meas))
+    return soft.solution(dc.replace(relaxed, solve_time=relaxed.solve_time + solution.solve_time))
 
 
 def _initial_guess(layout: VariableLayout, f_meas: np.ndarray) -> np.ndarray:

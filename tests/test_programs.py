@@ -96,7 +96,8 @@ def test_independent_forces_program_tracks_each_target():
     tick = SyntheticGrasp(16, 3, seed=5).tick(grasp=True, hand_only=True)
     tick = dc.replace(tick, f_target=tick.f_meas + 0.01)
     mpc = GraspMpc(GraspConfig(), SolverConfig(), 6, independent=True)
-    qp, layout, _ = grasp_qp(tick, GraspConfig(), 6, 0.0, independent=True)
+    program = grasp_qp(tick, GraspConfig(), 6, 0.0, independent=True)
+    qp, layout = program.qp, program.layout
     solution = mpc.solve(tick)
     assert solution.status.ok
     assert not qp.cone_starts and layout.num_slack == 0
@@ -110,8 +111,8 @@ def test_update_then_solve_equals_build_then_solve(grasp):
 
     def build(tick):
         if grasp:
-            return grasp_qp(tick, GraspConfig(), 6, 0.0)[0]
-        return approach_qp(tick, ApproachConfig(), 6, 0.0)[0]
+            return grasp_qp(tick, GraspConfig(), 6, 0.0).qp
+        return approach_qp(tick, ApproachConfig(), 6, 0.0).qp
 
     program = DrakeConicProgram(build(ticks[0]).structure)
     for tick in ticks[:-1]:
@@ -125,19 +126,91 @@ def test_update_then_solve_equals_build_then_solve(grasp):
 @pytest.mark.parametrize("grasp", [False, True])
 def test_drake_optimum_is_at_least_as_good_as_slsqp(grasp):
     tick = SyntheticGrasp(16, 4, seed=7).tick(grasp=grasp, hand_only=grasp)
-    qp = (grasp_qp(tick, GraspConfig(), 6, 0.0) if grasp
-          else approach_qp(tick, ApproachConfig(), 6, 0.0))[0]
+    program = (grasp_qp(tick, GraspConfig(), 6, 0.0) if grasp
+               else approach_qp(tick, ApproachConfig(), 6, 0.0))
+    qp, layout = program.qp, program.layout
     drake = DrakeConicProgram(qp.structure).solve(qp)
-    slsqp = solve_slsqp(qp, np.r_[np.zeros(tick.n), tick.f_meas], ftol=1e-10, maxiter=500)
+    slsqp = solve_slsqp(qp, np.r_[np.zeros(layout.n), tick.f_meas], ftol=1e-10, maxiter=500)
     assert drake.status is SolveStatus.SOLVED and slsqp.status is SolveStatus.SOLVED
     assert drake.cost <= slsqp.cost + 1e-6 * max(1.0, abs(slsqp.cost))
     assert np.isclose(drake.cost, slsqp.cost, rtol=1e-3, atol=1e-7)
 
 
+GRASP_VARIANTS = {
+    "reference": ({}, {}),
+    "hard model": ({"tangential_model": "hard"}, {}),
+    "tangential motion, increase force": ({"tangential_motion_weight": 3.0,
+                                           "increase_force": True}, {}),
+    "pyramid": ({}, {"friction_cone": "pyramid"}),
+    "independent forces": ({}, {"independent": True, "independent_weight": 2.0}),
+}
+
+
+@pytest.mark.parametrize("variant", GRASP_VARIANTS)
+@pytest.mark.parametrize("reduce", [True, False])
+def test_grasp_cost_assembled_in_one_pass_equals_the_papers_cost(variant, reduce):
+    """qp.cost(x) is the paper's cost (term by term) of the command x stands for."""
+    config_fields, options = GRASP_VARIANTS[variant]
+    tick = SyntheticGrasp(16, 3, seed=11).tick(grasp=True, hand_only=True)
+    tick = dc.replace(tick, f_target=tick.f_meas + 0.05)
+    program = grasp_qp(tick, GraspConfig(**config_fields), 6, 0.0, reduce=reduce, **options)
+    layout, terms = program.layout, program.terms()
+    assert (layout.n < tick.n) == reduce
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        x = rng.normal(size=layout.num_vars)
+        z = np.r_[program.step(x), x[layout.f]]
+        paper = sum(term.value(z) for term in terms) + 1e-10 * x[layout.f] @ x[layout.f]
+        assert np.isclose(program.qp.cost(x), paper, rtol=1e-11, atol=1e-12)
+
+
+def tight_solve(qp):
+    program = DrakeConicProgram(qp.structure)
+    for key in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+        program.options.SetOption(program.solver.solver_id(), key, 1e-11)
+    return program.solve(qp)
+
+
+@pytest.mark.parametrize("variant", GRASP_VARIANTS)
+def test_reduced_grasp_program_has_the_optimum_of_the_papers_form(variant):
+    """Leaving frozen and untouched joints out of x changes the size, not the optimum."""
+    config_fields, options = GRASP_VARIANTS[variant]
+    tick = SyntheticGrasp(22, 2, seed=12).tick(grasp=True, hand_only=True)
+    tick = dc.replace(tick, f_target=tick.f_meas + 0.05)
+    config = GraspConfig(**config_fields)
+    if config.tangential_model == "hard":  # the narrower cone must hold the measured forces
+        f = tick.f_meas.reshape(-1, 3).copy()
+        f[:, 1:] *= 0.2
+        tick = dc.replace(tick, f_meas=f.reshape(-1))
+    reduced = grasp_qp(tick, config, 6, 0.0, **options)
+    paper = grasp_qp(tick, config, 6, 0.0, reduce=False, **options)
+    assert reduced.layout.n < 22 and paper.layout.n == 28
+    small, full = tight_solve(reduced.qp), tight_solve(paper.qp)
+    assert small.status is SolveStatus.SOLVED and full.status is SolveStatus.SOLVED
+    assert np.allclose(reduced.step(small.x), paper.step(full.x), atol=1e-7)
+    assert np.allclose(small.x[reduced.layout.f], full.x[paper.layout.f], atol=1e-6)
+    assert np.isclose(small.cost, full.cost, rtol=1e-8, atol=1e-12)
+
+
+def test_grasp_without_contacts_is_solved_in_closed_form():
+    tick = no_contact_tick()
+    lower, upper = tick.u_lower.copy(), tick.u_upper.copy()
+    lower[:6] = upper[:6] = 0.0
+    tick = dc.replace(tick, u_lower=lower, u_upper=upper)
+    config = GraspConfig()
+    solution = GraspMpc(config, SolverConfig(), 6).solve(tick)
+    g, v, a = config.guide_weight, config.velocity_weight, config.acceleration_weight
+    expected = np.r_[np.zeros(6), (g * (tick.q_ref - tick.q_d)[6:] + a * tick.u_prev[6:])
+                     / (g + v + a)]
+    assert solution.status is SolveStatus.SOLVED and solution.qp.x.size == 0
+    assert np.allclose(solution.u, np.clip(expected, lower, upper), atol=1e-12)
+
+
 def test_pyramid_option_is_a_pure_qp_inside_the_cone():
     tick = SyntheticGrasp(16, 4, seed=8).tick(grasp=True, hand_only=True)
-    qp_soc = grasp_qp(tick, GraspConfig(), 6, 0.0)[0]
-    qp_pyr, layout, _ = grasp_qp(tick, GraspConfig(), 6, 0.0, friction_cone="pyramid")
+    qp_soc = grasp_qp(tick, GraspConfig(), 6, 0.0).qp
+    program = grasp_qp(tick, GraspConfig(), 6, 0.0, friction_cone="pyramid")
+    qp_pyr, layout = program.qp, program.layout
     assert not qp_pyr.cone_starts and len(qp_pyr.A_in) == 4 * tick.m
     soc = DrakeConicProgram(qp_soc.structure).solve(qp_soc)
     pyr = DrakeConicProgram(qp_pyr.structure, "osqp").solve(qp_pyr)

@@ -8,7 +8,7 @@ controllers until `command.finished`; the lift is the engine's job.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -85,7 +85,7 @@ class Command:
     solve_time: float = 0.0
     balance_time: float = 0.0
     predicted_forces: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    costs: dict = field(default_factory=dict)
+    costs: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def degraded(self) -> bool:
