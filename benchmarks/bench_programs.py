@@ -155,13 +155,21 @@ def main():
     parser.add_argument("--ticks", type=int, default=100, help="ticks per sequence")
     parser.add_argument("--quick", action="store_true", help="20 ticks per sequence")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--programs", default=",".join(PROGRAMS), help="comma-separated subset")
+    parser.add_argument("--contacts", default=",".join(map(str, CONTACTS)),
+                        help="comma-separated contact counts")
     args = parser.parse_args()
     single_threaded_blas()
     ticks_per_case = 20 if args.quick else args.ticks
     reference = TightClarabel()
     rows: list[Row] = []
     build_times = []
-    cases = [(h, p, m) for h in HANDS for p in PROGRAMS for m in CONTACTS]
+    programs = [p for p in args.programs.split(",") if p]
+    unknown = set(programs) - set(PROGRAMS)
+    if unknown:
+        parser.error(f"--programs: unknown {sorted(unknown)}; choose from {', '.join(PROGRAMS)}")
+    contacts = [int(m) for m in args.contacts.split(",") if m]
+    cases = [(h, p, m) for h in HANDS for p in programs for m in contacts]
     try:
         from tqdm import tqdm
 
@@ -205,6 +213,8 @@ def print_table(rows, build_times, ticks):
           f"{1e3 * statistics.median(build_times):.2f} ms, max {1e3 * max(build_times):.2f} ms.")
     for program in ("approach", "grasp"):
         ours = [r for r in rows if r.program == program and r.method == "drake"]
+        if not ours:
+            continue
         worst = max(r.median_ms for r in ours)
         paper = [by_case[(r.hand, r.program, r.contacts)]["slsqp"].median_ms / r.median_ms
                  for r in ours]

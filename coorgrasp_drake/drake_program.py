@@ -48,11 +48,11 @@ def make_solver(name: str, has_cones: bool, log_file: str = ""):
     """The solver object and options for `name`; 'auto' is Clarabel.
 
     Measured in benchmarks/bench_programs.py: Clarabel is exact on cones and
-    QPs at well under 1 ms per tick. Its iterative refinement of every KKT solve
-    is off: on these small, equilibrated programs it changed no optimum (cost
-    and violation as with it, against a 1e-10 reference) and cost a fifth of
-    the solve. OSQP (eps 1e-5, polished) is about a third faster on pure QPs,
-    but Drake's OSQP prints a line to stdout on many solves, so it is opt-in.
+    QPs at well under 1 ms per tick, with its defaults: turning off its iterative
+    refinement saves a tenth of the tick but left one hard 8-contact tick 5e-6
+    (relative) above the optimum. OSQP (eps 1e-5, polished) is about a third
+    faster on pure QPs, but Drake's OSQP prints a line to stdout on many solves,
+    so it is opt-in.
     """
     if name not in SOLVERS:
         raise ConfigError("solver.name", name, f"choose one of {', '.join(SOLVERS)}")
@@ -64,8 +64,6 @@ def make_solver(name: str, has_cones: bool, log_file: str = ""):
         )
     solver = {"clarabel": ClarabelSolver, "osqp": OsqpSolver, "scs": ScsSolver}[name]()
     options = SolverOptions()
-    if name == "clarabel":
-        options.SetOption(solver.solver_id(), "iterative_refinement_enable", False)
     if name == "osqp":
         for key, value in (("eps_abs", 1e-5), ("eps_rel", 1e-5), ("polishing", 1),
                            ("verbose", 0)):

@@ -217,11 +217,12 @@ def grasp_cost_terms(tick: MpcTick, config: GraspConfig, num_arm: int, *,
     return terms
 
 
-def _assemble_cost(tick: MpcTick, sk: _Skeleton, diagonal: np.ndarray, linear: np.ndarray,
-                   constant: float) -> tuple[np.ndarray, np.ndarray, float]:
+def _assemble_cost(tick: MpcTick, sk: _Skeleton, KJ: np.ndarray, diagonal: np.ndarray,
+                   linear: np.ndarray, constant: float) -> tuple[np.ndarray, np.ndarray, float]:
     """(H, c, constant) of `grasp_cost_terms` (+ ridge) over x.
 
-    `diagonal`, `linear`: the per-joint quadratic a_j u^2 - 2 b_j u of guide,
+    `KJ`: K_s J(q_d) on the joints in x. `diagonal`, `linear`: the per-joint
+    quadratic a_j u^2 - 2 b_j u of guide,
     velocity and acceleration for the joints in x; `constant` holds everything
     that x does not change. The contact terms come from the stacked rows of the
     skeleton in two products (far fewer numpy calls than term by term).
@@ -230,7 +231,7 @@ def _assemble_cost(tick: MpcTick, sk: _Skeleton, diagonal: np.ndarray, linear: n
     nu, nv, f = layout.n, layout.num_vars, layout.f
     M = sk.M.copy()
     if sk.mismatch:
-        M[sk.targets, :nu] = -tick.KJ[:, joints]
+        M[sk.targets, :nu] = -KJ
     if sk.wrench is not None:
         M[sk.wrench, f] = tick.G
         M[sk.load, f.start : f.stop : 3] = tick.J_qd[0::3, sk.num_arm :].T
@@ -301,19 +302,20 @@ def grasp_qp(tick: MpcTick, config: GraspConfig, num_arm: int, slack_weight: flo
 
     joints, layout = sk.joints, sk.layout
     nu = layout.n
-    H, c, constant = _assemble_cost(tick, sk, a[joints], b[joints], constant)
+    KJ = tick.K_s @ tick.J_qd[:, joints]  # predicted force change per step of the joints in x
+    H, c, constant = _assemble_cost(tick, sk, KJ, a[joints], b[joints], constant)
     c[layout.slack] += slack_weight
     A_eq = sk.A_eq.copy()
     b_eq = np.empty(len(A_eq))
-    model = tick.KJ[sk.model_rows]
-    A_eq[: len(model), :nu] = -model[:, joints]
+    model = KJ[sk.model_rows]
+    A_eq[: len(model), :nu] = -model
     b_eq[: len(model)] = tick.f_meas[sk.model_rows]
     if len(A_eq) > len(model):
         b_eq[-1] = tick.force_target
     A_in = sk.A_in
     if config.increase_force and m and not independent:
         A_in = A_in.copy()
-        A_in[-m:, :nu] = tick.KJ[0::3, joints]  # predicted normal-force change >= 0
+        A_in[-m:, :nu] = KJ[0::3]  # predicted normal-force change >= 0
     x_lb, x_ub = sk.x_lb.copy(), sk.x_ub.copy()
     x_lb[:nu], x_ub[:nu] = tick.u_lower[joints], tick.u_upper[joints]
     qp = ConicQp(
