@@ -154,7 +154,8 @@ def _subtree(model: mujoco.MjModel, root: int) -> list[int]:
 
 def describe_robot(mj_spec: mujoco.MjSpec, model: mujoco.MjModel, spec: HandSpec, *,
                    name: str, sensing: "str | Sequence[str] | None" = None,
-                   body_prefix: str = "") -> AssembledHand:
+                   body_prefix: str = "", drake_mjcf: pathlib.Path | None = None
+                   ) -> AssembledHand:
     """Reads names, gains and limits off a compiled arm-hand model and writes its Drake MJCF.
 
     The mount body is the one whose name ends in 'dummy_RotZB'; arm joints are
@@ -165,6 +166,8 @@ def describe_robot(mj_spec: mujoco.MjSpec, model: mujoco.MjModel, spec: HandSpec
             sequence of hand body names (as in the model, prefix included).
         body_prefix: prepended to the spec's palm, fingertip and sensing body
             names (the spec names bodies as in its source MJCF).
+        drake_mjcf: the robot's Drake MJCF if it is already written (from the
+            full model, when `model` is the light one); else written from `model`.
     """
     body_names = _unique_names("body", model.nbody, lambda b: model.body(b).name)
     geom_names = _unique_names("geom", model.ngeom, lambda g: model.geom(g).name,
@@ -234,8 +237,9 @@ def describe_robot(mj_spec: mujoco.MjSpec, model: mujoco.MjModel, spec: HandSpec
     if not sensing_bodies:
         raise InvalidInput(f"{name}: the sensing set is empty; name bodies with geometry")
 
-    drake_mjcf = write_drake_mjcf(model, model_name=name, body_names=body_names,
-                                  geom_names=geom_names)
+    if drake_mjcf is None:
+        drake_mjcf = write_drake_mjcf(model, model_name=name, body_names=body_names,
+                                      geom_names=geom_names)
     dofs = model.jnt_dofadr
     return AssembledHand(
         name=name, spec=spec, mj_spec=mj_spec, mj_model=model, drake_mjcf=drake_mjcf,

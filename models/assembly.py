@@ -19,16 +19,22 @@ The result compiles to the MuJoCo model, and the same compiled model is written
 as a flat MJCF for Drake (`drake_mjcf`), so joint names and order, kinematics,
 gains and limits are the same in both engines by construction; the tests check
 it and check Shadow and Allegro against the authors' reference models.
+
+The MuJoCo model returned is the light robot (`light_robot`): meshes reduced
+to the convex hulls MuJoCo collides with and inertia written out, built from
+the user cache after the first full compile of a hand.
 """
 
 import contextlib
 import os
+import pathlib
 import warnings
 from collections.abc import Sequence
 
 import mujoco
 
 from coorgrasp_drake.exceptions import InvalidInput, UnknownName
+from coorgrasp_drake.models import light_robot
 from coorgrasp_drake.models.assembled_hand import AssembledHand, describe_robot
 from coorgrasp_drake.models.dummy_arm import add_dummy_arm, add_position_actuator
 from coorgrasp_drake.models.hand_spec import HandSpec, load_hand_spec
@@ -115,9 +121,29 @@ def _actuated_joints(src_model: mujoco.MjModel, hand_joints: list[str],
     return out
 
 
+_TETRAHEDRON = [0.0, 0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 1e-3]
+
+
+def _structure_model(src: mujoco.MjSpec) -> mujoco.MjModel:
+    """A compiled copy of `src` for its names, joints and actuators only.
+
+    Every mesh becomes a tiny tetrahedron (and masses are bounded from below),
+    so this never processes the source's mesh files (hundreds of MB for the
+    LEAP-Tac3D model). A copy, since deleting from a compiled spec is ~100x slower.
+    """
+    probe = src.copy()
+    for mesh in list(probe.meshes):
+        name = mesh.name
+        probe.delete(mesh)
+        probe.add_mesh(name=name, uservert=_TETRAHEDRON)
+    probe.compiler.boundmass = 1e-6
+    probe.compiler.boundinertia = 1e-12
+    return probe.compile()
+
+
 def _prepare_source(src: mujoco.MjSpec, spec: HandSpec) -> list[tuple[str, str, tuple | None]]:
     """Edits the source spec in place (steps 1-3); returns (actuator, joint, ctrl range)."""
-    src_model = src.copy().compile()  # deleting from a compiled spec is ~100x slower
+    src_model = _structure_model(src)
     names = [src_model.body(b).name for b in range(src_model.nbody)]
     if spec.root_body not in names:
         raise UnknownName("body (root_body)", spec.root_body, names[1:])
@@ -182,7 +208,52 @@ def assemble_hand(spec: "HandSpec | str | os.PathLike[str]", *,
     """
     if not isinstance(spec, HandSpec):
         spec = load_hand_spec(spec)
-    src = mujoco.MjSpec.from_file(source_path(spec))
+    src, key = _source_and_key(spec)
+    robot = _assembled_spec(src, spec)
+    light = light_robot.load(spec.name, key) if key else None
+    if light is None:  # first time: compile the full robot for its Drake MJCF and hulls
+        full = robot.copy()
+        model = full.compile()
+        full_hand = describe_robot(full, model, spec, name=spec.name, sensing=sensing,
+                                   body_prefix=spec.attach_prefix)
+        light = light_robot.hull_data(full, model, full_hand.drake_mjcf)
+        del full, model, full_hand
+        if key:
+            light_robot.store(spec.name, key, light)
+    light_robot.make_light(robot, light)
+    return describe_robot(robot, robot.compile(), spec, name=spec.name, sensing=sensing,
+                          body_prefix=spec.attach_prefix, drake_mjcf=light.drake_mjcf)
+
+
+def is_prepared(spec: "HandSpec | str | os.PathLike[str]") -> bool:
+    """True if `assemble_hand(spec)` will build from the cache, without the full compile.
+
+    A benchmark prepares its hands in a short-lived process first, so that no
+    worker pays the full compile's memory (270 MB more for LEAP-Tac3D).
+    """
+    if not isinstance(spec, HandSpec):
+        spec = load_hand_spec(spec)
+    _, key = _source_and_key(spec)
+    return key is not None and light_robot.load(spec.name, key) is not None
+
+
+def _source_and_key(spec: HandSpec) -> tuple[mujoco.MjSpec, str | None]:
+    """The parsed source MJCF and the light-robot cache key of the spec (None: no cache)."""
+    source = pathlib.Path(source_path(spec))
+    src = mujoco.MjSpec.from_file(str(source))
+    key = light_robot.source_key(repr(spec).encode(), source.read_bytes(),
+                                 files=_mesh_files(src, source))
+    return src, key
+
+
+def _mesh_files(src: mujoco.MjSpec, source: pathlib.Path) -> list[pathlib.Path]:
+    """The mesh files of a source MJCF (resolved as MuJoCo does, through its meshdir)."""
+    base = source.parent / (src.compiler.meshdir or "")
+    return sorted({base / mesh.file for mesh in src.meshes if mesh.file})
+
+
+def _assembled_spec(src: mujoco.MjSpec, spec: HandSpec) -> mujoco.MjSpec:
+    """The hand of `src` on the dummy arm, with its actuators (not compiled)."""
     actuators = _prepare_source(src, spec)
 
     robot = mujoco.MjSpec()
@@ -207,6 +278,4 @@ def assemble_hand(spec: "HandSpec | str | os.PathLike[str]", *,
             robot, spec.attach_prefix + act_name, spec.attach_prefix + joint, kp=act.kp,
             kv=act.kv, dampratio=act.dampratio, force_limit=act.force_limit,
             ctrl_range=joint_range if act.ctrl_limited else None)
-    model = robot.compile()
-    return describe_robot(robot, model, spec, name=spec.name, sensing=sensing,
-                          body_prefix=spec.attach_prefix)
+    return robot

@@ -525,6 +525,54 @@ class _LocalWorker:
         self.connection.close()
 
 
+def prepare_hands(hands: Sequence[str], env: dict) -> None:
+    """Build the cached light robot of every hand not yet cached, in a short-lived process.
+
+    The first assembly of a hand compiles its full MuJoCo model (270 MB more for
+    LEAP-Tac3D's meshes); doing it here keeps every worker at the light model's
+    memory. A hand that fails to assemble is left to the workers, whose episodes
+    then report the error.
+    """
+    from coorgrasp_drake.models.assembly import is_prepared
+
+    todo = []
+    with _temporary_environment(env):
+        for hand in hands:
+            try:
+                if not is_prepared(hand):
+                    todo.append(hand)
+            except Exception:  # noqa: BLE001 - the workers report it per episode
+                continue
+    if todo:
+        import multiprocessing
+
+        process = multiprocessing.get_context("spawn").Process(
+            target=_prepare_main, args=(todo, env), daemon=True)
+        process.start()
+        process.join()
+
+
+@contextlib.contextmanager
+def _temporary_environment(env: dict[str, str]):
+    """`_apply_data_environment` for the duration of a block (this process keeps its own)."""
+    saved = dict(os.environ)
+    _apply_data_environment(env)
+    try:
+        yield
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
+def _prepare_main(hands: Sequence[str], env: dict) -> None:
+    _apply_data_environment(env)
+    from coorgrasp_drake.models import assemble_hand
+
+    for hand in hands:
+        with contextlib.suppress(Exception):
+            assemble_hand(hand)
+
+
 def run_local(tasks: Sequence[dict], workers: int,
               episodes_per_worker: int = EPISODES_PER_WORKER,
               worker_memory_mb: float = WORKER_MEMORY_MB) -> Iterator[dict]:
@@ -867,6 +915,7 @@ def run_benchmark(config: BenchConfig, out, *, workers: int | None = None,
     run = start_manifest(out, config, executor, len(specs), resume)
     env = data_environment(config)
     tasks = [spec.task() | {"env": env} for spec in resume.todo]
+    prepare_hands(sorted({task["hand"] for task in tasks}), env)
     rows = run_ray(tasks, ray_address, episodes_per_worker) if use_ray \
         else run_local(tasks, workers, episodes_per_worker, worker_memory_mb)
     statuses: Counter = Counter()

@@ -56,6 +56,9 @@ DGN = REPO.parent / "shared" / "benchmarks" / "dgn_subset"
 MENAGERIE_HANDS = ("shadow", "allegro", "leap")
 ALL_HANDS = ("builtin", *MENAGERIE_HANDS)
 FK_TOL = 1e-9  # m and rotation-matrix entries; the brief asks for 1e-6, we get ~1e-15
+# m: the light robot's hulls against the full meshes' (MuJoCo stores vertices as float32 and
+# re-centres them; Allegro's fingertips come out 0.27 um apart, the others ~5 nm)
+HULL_TOL = 1e-6
 
 needs_menagerie = pytest.mark.skipif(
     not os.environ.get("MENAGERIE_ROOT"),
@@ -108,6 +111,25 @@ def _mujoco_poses(model, q):
     data.qpos[:] = q
     mujoco.mj_kinematics(model, data)
     return data
+
+
+def world_mesh_vertices(model, data, geom) -> np.ndarray:
+    """(V, 3) the vertices of a mesh geom in world coordinates, m."""
+    i = model.geom_dataid[geom]
+    start, count = model.mesh_vertadr[i], model.mesh_vertnum[i]
+    vertices = np.asarray(model.mesh_vert[start:start + count], dtype=float)
+    return vertices @ data.geom_xmat[geom].reshape(3, 3).T + data.geom_xpos[geom]
+
+
+def _hull_mismatch(a: np.ndarray, b: np.ndarray) -> float:
+    """How far (m) either point set pokes out of the other's convex hull (0: same hull)."""
+    from scipy.spatial import ConvexHull
+
+    def outside(points, hull_points):
+        equations = ConvexHull(hull_points).equations  # n . x + d <= 0 inside
+        return float(np.max(points @ equations[:, :3].T + equations[:, 3]))
+
+    return max(outside(a, b), outside(b, a), 0.0)
 
 
 def _max_pose_error(X_WB: RigidTransform, p_WB, R_WB) -> float:
@@ -388,6 +410,53 @@ def test_assembly_is_quiet_and_leaves_no_files(tmp_path, monkeypatch):
     assert np.all(hand.mj_model.body_gravcomp[1:] == 1.0)  # weightless in MuJoCo too
 
 
+@needs_menagerie
+@pytest.mark.parametrize("name", ["allegro", "shadow"])
+def test_light_robot_has_the_full_models_hulls_and_inertia(name):
+    """MuJoCo collides meshes by their convex hulls: the light robot keeps exactly those."""
+    from coorgrasp_drake.models import assembly, light_robot
+
+    spec = load_hand_spec(name)
+    src, _ = assembly._source_and_key(spec)
+    robot = assembly._assembled_spec(src, spec)
+    full = robot.copy()
+    full_model = full.compile()
+    light = robot.copy()
+    light_robot.make_light(light, light_robot.hull_data(full, full_model, None))
+    light_model = light.compile()
+    assert light_model.nmeshvert < full_model.nmeshvert / 2
+    for field in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "jnt_range",
+                  "actuator_gainprm", "geom_type", "geom_contype", "geom_conaffinity"):
+        np.testing.assert_array_equal(getattr(light_model, field), getattr(full_model, field))
+    q = np.random.default_rng(3).uniform(-0.3, 0.3, full_model.nq)
+    d_full, d_light = _mujoco_poses(full_model, q), _mujoco_poses(light_model, q)
+    np.testing.assert_array_equal(d_light.xpos, d_full.xpos)
+    meshes = np.flatnonzero(full_model.geom_type == mujoco.mjtGeom.mjGEOM_MESH)
+    assert len(meshes) > 0
+    for g in meshes:
+        assert _hull_mismatch(world_mesh_vertices(full_model, d_full, g),
+                              world_mesh_vertices(light_model, d_light, g)) < HULL_TOL
+
+
+@needs_menagerie
+def test_second_assembly_comes_from_the_cache(tmp_path, monkeypatch):
+    from coorgrasp_drake.models.assembly import is_prepared
+
+    monkeypatch.setenv("COORGRASP_CACHE_DIR", str(tmp_path))
+    assert not is_prepared("allegro")
+    first = assemble_hand("allegro")
+    assert is_prepared("allegro") and len(list((tmp_path / "robots").iterdir())) == 1
+    second = assemble_hand("allegro")
+    assert second.drake_mjcf == first.drake_mjcf and second.drake_mjcf.is_file()
+    assert second.mj_model.nmeshvert == first.mj_model.nmeshvert
+    np.testing.assert_array_equal(second.mj_model.mesh_vert, first.mj_model.mesh_vert)
+    # a damaged cache file is rebuilt, never trusted
+    next((tmp_path / "robots").iterdir()).write_bytes(b"not an npz")
+    assert not is_prepared("allegro")
+    third = assemble_hand("allegro")
+    np.testing.assert_array_equal(third.mj_model.mesh_vert, first.mj_model.mesh_vert)
+
+
 def test_plant_without_scene_graph(assembled_hands):
     hand = assembled_hands("builtin")
     plant = MultibodyPlant(0.0)
@@ -619,21 +688,32 @@ def test_assembly_is_the_reference_model(name, assembled_hands, drake_robots):
     mo, mr = ours.mj_model, ref.mj_model
     np.testing.assert_array_equal(mo.dof_frictionloss, mr.dof_frictionloss)
     np.testing.assert_array_equal(mo.actuator_ctrllimited, mr.actuator_ctrllimited)
+    pairs = []  # (our geom, reference geom), matched by body and rank
     for body in common:
         go = range(mo.body(body).geomadr[0], mo.body(body).geomadr[0] + mo.body(body).geomnum[0])
         gr = range(mr.body(body).geomadr[0], mr.body(body).geomadr[0] + mr.body(body).geomnum[0])
         assert [mo.geom_type[g] for g in go] == [mr.geom_type[g] for g in gr], body
-        np.testing.assert_array_equal(mo.geom_size[list(go)], mr.geom_size[list(gr)])
+        pairs += list(zip(go, gr, strict=True))
+    primitive = [(a, b) for a, b in pairs if mo.geom_type[a] != mujoco.mjtGeom.mjGEOM_MESH]
+    meshes = [(a, b) for a, b in pairs if mo.geom_type[a] == mujoco.mjtGeom.mjGEOM_MESH]
+    for a, b in primitive:
+        np.testing.assert_array_equal(mo.geom_size[a], mr.geom_size[b])
 
-    # MuJoCo: ours vs reference at every pre-grasp, grasp and squeeze configuration.
+    # MuJoCo: ours vs reference at every pre-grasp, grasp and squeeze configuration: bodies and
+    # primitive geoms; our meshes are the light robot's hulls, the same shape in the world.
     worst = 0.0
     for q in configurations:
         do, dr = _mujoco_poses(mo, q), _mujoco_poses(mr, q)
         for body in common:
             worst = max(worst, np.abs(do.body(body).xpos - dr.body(body).xpos).max(),
                         np.abs(do.body(body).xmat - dr.body(body).xmat).max())
-        worst = max(worst, np.abs(do.geom_xpos - dr.geom_xpos).max())
+        for a, b in primitive:
+            worst = max(worst, np.abs(do.geom_xpos[a] - dr.geom_xpos[b]).max())
     assert worst < FK_TOL
+    do, dr = _mujoco_poses(mo, configurations[1]), _mujoco_poses(mr, configurations[1])
+    for a, b in meshes:
+        assert _hull_mismatch(world_mesh_vertices(mo, do, a),
+                              world_mesh_vertices(mr, dr, b)) < HULL_TOL, mo.geom(a).name
 
     # Drake: ours vs reference, and the reference in Drake vs in MuJoCo.
     plant, instance, _ = drake_robots(name)
