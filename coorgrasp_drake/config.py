@@ -102,7 +102,7 @@ class ContactModelConfig:
 class SolverConfig:
     """How the programs are solved and what a failed solve does."""
 
-    name: str = "auto"  # auto (fastest exact), clarabel, osqp, scs
+    name: str = "auto"  # auto (fastest exact), clarabel, osqp, scs, slsqp (the paper's)
     friction_cone: str = "soc"  # exact second-order cone, or 'pyramid' (pure QP)
     pyramid_faces: int = 4
     failure_policy: str = "apply_candidate"  # apply_candidate, hold, fail_episode
@@ -153,7 +153,7 @@ class ControllerConfig:
         _choice(self, "grasp.tangential_model", TANGENTIAL_MODELS)
         _choice(self, "solver.failure_policy", FAILURE_POLICIES)
         _choice(self, "solver.friction_cone", ("soc", "pyramid"))
-        _choice(self, "solver.name", ("auto", "clarabel", "osqp", "scs"))
+        _choice(self, "solver.name", ("auto", "clarabel", "osqp", "scs", "slsqp"))
         if len(self.approach.palm_weights) != 6 or min(self.approach.palm_weights) < 0:
             raise ConfigError("approach.palm_weights", self.approach.palm_weights,
                               "give 6 non-negative weights for [x, y, z, rx, ry, rz]")

@@ -30,8 +30,9 @@ from pydrake.solvers import (
 
 from coorgrasp_drake.conic_qp import ConicQp, QpSolution, QpStructure, SolveStatus, classify
 from coorgrasp_drake.exceptions import ConfigError
+from coorgrasp_drake.slsqp import solve_slsqp
 
-SOLVERS = ("auto", "clarabel", "osqp", "scs")
+SOLVERS = ("auto", "clarabel", "osqp", "scs", "slsqp")
 
 
 @dataclass
@@ -54,8 +55,9 @@ def make_solver(name: str, has_cones: bool, log_file: str = ""):
     faster on pure QPs, but Drake's OSQP prints a line to stdout on many solves,
     so it is opt-in.
     """
-    if name not in SOLVERS:
-        raise ConfigError("solver.name", name, f"choose one of {', '.join(SOLVERS)}")
+    if name not in SOLVERS or name == "slsqp":
+        raise ConfigError("solver.name", name, "choose one of auto, clarabel, osqp, scs for a "
+                          "Drake program ('slsqp' runs through ProgramCache)")
     if name == "auto":
         name = "clarabel"
     if name == "osqp" and has_cones:
@@ -143,9 +145,17 @@ class DrakeConicProgram:
 
 
 class ProgramCache:
-    """Programs keyed by structure, so each contact count builds exactly once."""
+    """Programs keyed by structure, so each contact count builds exactly once.
+
+    Solver 'slsqp' is the paper's own: scipy SLSQP on the same arrays with the
+    authors' settings (ftol 1e-6, maxiter 200, x0 = [0; f_meas]), no Drake
+    program. It is 10-40x slower and stops early on the approach program; it is
+    there to run our controllers exactly as the authors' code solves them.
+    """
 
     def __init__(self, solver: str = "auto", log_file: str = ""):
+        if solver not in SOLVERS:
+            raise ConfigError("solver.name", solver, f"choose one of {', '.join(SOLVERS)}")
         self._solver = solver
         self._log_file = log_file
         self._programs: dict[QpStructure, DrakeConicProgram] = {}
@@ -161,4 +171,6 @@ class ProgramCache:
         return program
 
     def solve(self, qp: ConicQp, x0: np.ndarray | None = None) -> QpSolution:
+        if self._solver == "slsqp":
+            return solve_slsqp(qp, x0)
         return self.get(qp.structure).solve(qp, x0)

@@ -192,6 +192,17 @@ def test_reduced_grasp_program_has_the_optimum_of_the_papers_form(variant):
     assert np.isclose(small.cost, full.cost, rtol=1e-8, atol=1e-12)
 
 
+def test_the_papers_solver_runs_the_same_controller_programs():
+    """solver.name 'slsqp': the authors' SLSQP on our arrays, close to Clarabel's optimum."""
+    tick = SyntheticGrasp(16, 3, seed=13).tick(grasp=True, hand_only=True)
+    exact = GraspMpc(GraspConfig(), SolverConfig(), 6).solve(tick)
+    paper = GraspMpc(GraspConfig(), SolverConfig(name="slsqp"), 6).solve(tick)
+    assert paper.qp.solver == "SLSQP" and paper.status.ok
+    assert np.isclose(paper.qp.cost, exact.qp.cost, rtol=1e-3)  # SLSQP: within its ftol
+    empty = GraspMpc(GraspConfig(), SolverConfig(name="slsqp"), 6).solve(no_contact_tick())
+    assert empty.status is SolveStatus.SOLVED and empty.qp.x.size == 0
+
+
 def test_grasp_without_contacts_is_solved_in_closed_form():
     tick = no_contact_tick()
     lower, upper = tick.u_lower.copy(), tick.u_upper.copy()
