@@ -115,8 +115,8 @@ def _row_blocks(s: _Structure, nu: int, nv: int):
         return block
 
     if m and (s.independent or not s.hard_model):
-        add("targets", 3 * m, s.target_weight if s.independent
-            else np.tile([0.0, 1.0, 1.0], m) * s.target_weight)[:, nu : nu + 3 * m] = np.eye(3 * m)
+        weight = s.target_weight if s.independent else np.tile([0.0, 1.0, 1.0], m) * s.target_weight
+        add("targets", 3 * m, weight)[:, nu : nu + 3 * m] = np.eye(3 * m)
     if m and not s.independent:
         add("wrench", 6, s.wrench_weight)
         add("load", nh, s.joint_load_weight)
