@@ -8,6 +8,7 @@ in newtons: f_C = [f_n, f_d, f_e] with f_n >= 0 when pushing.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -16,13 +17,15 @@ import numpy as np
 from coorgrasp_drake.exceptions import InvalidInput
 
 _ORTHONORMAL_TOL = 1e-6
+_EYE = np.eye(3)
 
 
 def _as_finite(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != shape:
         raise InvalidInput(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    # A NaN or inf makes the sum non-finite; only an overflowing sum needs the full check.
+    if not math.isfinite(array.sum()) and not np.isfinite(array).all():
         raise InvalidInput(f"{name} must be finite, got {array.tolist()}")
     return array
 
@@ -47,12 +50,14 @@ class Contact:
         p_W = _as_finite("Contact.p_W", self.p_W, (3,))
         R_WC = _as_finite("Contact.R_WC", self.R_WC, (3, 3))
         f_C = _as_finite("Contact.f_C", self.f_C, (3,))
-        if not np.allclose(R_WC.T @ R_WC, np.eye(3), atol=_ORTHONORMAL_TOL):
+        # Checked on every contact of every tick, so in as few numpy calls as possible.
+        if np.abs(R_WC.T @ R_WC - _EYE).max() > _ORTHONORMAL_TOL:
             raise InvalidInput(
                 "Contact.R_WC must be orthonormal (columns [n, d, e]); build it with "
                 "contact_frame(normal) if you only have a normal"
             )
-        if np.linalg.det(R_WC) < 0.0:
+        (a, b, c), (d, e, f), (g, h, i) = R_WC.tolist()
+        if a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0.0:  # det
             raise InvalidInput(
                 "Contact.R_WC must be right-handed (det = +1); flip d or e, or build it "
                 "with contact_frame(normal)"

@@ -56,6 +56,7 @@ a median 0.03-0.07 mm from the reference's.
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import time
 import traceback
 from collections.abc import Sequence
@@ -244,6 +245,15 @@ def build_mujoco_scene(hand: AssembledHand, object_model: ObjectModel, object_po
 
 
 # -- tactile sensing --------------------------------------------------------------------------
+@functools.lru_cache(maxsize=16)
+def _kind_mask(kinds: tuple[int, ...]) -> np.ndarray:
+    """Lookup table: geom kind -> is it one of `kinds`."""
+    mask = np.zeros(max(OTHER, ROBOT, SENSING, OBJECT) + 1, dtype=bool)
+    mask[list(kinds)] = True
+    mask.setflags(write=False)
+    return mask
+
+
 def _contact_rows(scene: MujocoScene, first: Sequence[int], second: Sequence[int]
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the contacts between a geom of a `first` kind and one of a `second`
@@ -252,8 +262,9 @@ def _contact_rows(scene: MujocoScene, first: Sequence[int], second: Sequence[int
     if data.ncon == 0:
         return np.zeros(0, dtype=int), np.zeros(0, dtype=bool)
     kinds = scene.geom_kind[data.contact.geom[:data.ncon]]
-    forward = np.isin(kinds[:, 0], first) & np.isin(kinds[:, 1], second)
-    backward = np.isin(kinds[:, 1], first) & np.isin(kinds[:, 0], second)
+    is_first, is_second = _kind_mask(tuple(first)), _kind_mask(tuple(second))
+    forward = is_first[kinds[:, 0]] & is_second[kinds[:, 1]]
+    backward = is_first[kinds[:, 1]] & is_second[kinds[:, 0]]
     rows = np.flatnonzero(forward | backward)
     return rows, ~forward[rows]
 

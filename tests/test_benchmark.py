@@ -174,6 +174,16 @@ def test_workers_get_the_data_paths_they_lack(tmp_path, monkeypatch):
     assert "COORGRASP_DGN_ROOT" not in os.environ
 
 
+def test_hands_are_prepared_in_a_short_lived_process(tmp_path, monkeypatch):
+    """A benchmark's workers build their hands from the cache, never the full compile."""
+    from coorgrasp_drake.models.assembly import is_prepared
+
+    monkeypatch.setenv("COORGRASP_CACHE_DIR", str(tmp_path))
+    assert not is_prepared("builtin")
+    benchmark.prepare_hands(["builtin", "no_such_hand"], {})  # an unknown hand is left alone
+    assert is_prepared("builtin")
+
+
 def test_a_worker_that_dies_gives_its_episode_an_error_row(plan_dir):
     import multiprocessing
 
