@@ -43,6 +43,7 @@ from coorgrasp_drake.motion_contact import (
     motion_contact_model,
     motion_contact_stiffness,
 )
+from coorgrasp_drake.mpc_tick import MpcSolution, MpcTick, TickProgram
 from coorgrasp_drake.phases import GraspPhase, desired_force, next_phase
 from coorgrasp_drake.plan import GraspPlan
 from coorgrasp_drake.robot import HandArmParams
@@ -55,8 +56,9 @@ __all__ = [
     "BaselineConfig", "Command", "ConfigError", "ConicQp", "Contact", "ContactModelConfig",
     "Controller", "ControllerConfig", "CoorgraspError", "GraspConfig", "GraspKinematics",
     "GraspMpc", "GraspPhase", "GraspPlan", "GuidingPath", "HandArmParams", "InvalidInput",
-    "MotionContactModel", "Observation", "PathConfig", "PhaseConfig", "PlantKinematics",
-    "QpSolution", "SolveStatus", "SolverConfig", "SolverFailure", "UnknownName",
+    "MotionContactModel", "MpcSolution", "MpcTick", "Observation", "PathConfig", "PhaseConfig",
+    "PlantKinematics",
+    "QpSolution", "SolveStatus", "SolverConfig", "SolverFailure", "TickProgram", "UnknownName",
     "approach_qp", "balance_metric", "contact_frame", "desired_force", "grasp_matrix",
     "grasp_qp", "load_controller_config", "make_controller", "motion_contact_model",
     "motion_contact_stiffness", "next_phase", "normalized_wrench", "prepare_poses",
