@@ -88,9 +88,6 @@ class QuadraticCostBuilder:
         diagonal = np.arange(len(block))
         block[diagonal, diagonal] += 2.0 * weight
 
-    def breakdown(self, x: np.ndarray) -> dict[str, float]:
-        return breakdown(self.terms, x)
-
 
 def breakdown(terms: Iterable[Residual], x: np.ndarray) -> dict[str, float]:
     """Value of each named term at x (terms of the same name are summed)."""

@@ -90,8 +90,9 @@ def hull_data(robot: mujoco.MjSpec, model: mujoco.MjModel,
     return LightRobotData(meshes, inertia, drake_mjcf)
 
 
-# Keep every vertex this close to the hull (m), not only qhull's hull vertices: qhull merges
-# nearly coplanar facets and drops points up to ~3e-7 m outside the merged ones (Allegro).
+# Keep every vertex this close to the hull (m), not only scipy's hull vertices: qhull merges
+# nearly coplanar facets and may drop points that MuJoCo's own hull of the full mesh keeps;
+# points just inside the hull change nothing.
 HULL_TOLERANCE = 1e-6
 
 
