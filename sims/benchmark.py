@@ -531,7 +531,8 @@ def prepare_hands(hands: Sequence[str], env: dict) -> None:
     The first assembly of a hand compiles its full MuJoCo model (270 MB more for
     LEAP-Tac3D's meshes); doing it here keeps every worker at the light model's
     memory. A hand that fails to assemble is left to the workers, whose episodes
-    then report the error.
+    then report the error. With Ray this fills this machine's cache; the first
+    worker on each other node builds its own.
     """
     from coorgrasp_drake.models.assembly import is_prepared
 
