@@ -16,6 +16,8 @@ is solved by:
   slsqp-1e-10  the same, tightened until it is about as accurate as Clarabel
   slsqp-1e-10-ours  SLSQP at that accuracy on our own (reduced) grasp arrays:
              solver against solver on one formulation
+  slsqp-1e-07 .. slsqp-1e-09  with --ftol-sweep: the grasp MPC at other ftols, to
+             see which one matches Clarabel's accuracy and what it costs
 
 Accuracy is measured against Clarabel at 1e-10 tolerances on the same problem:
 worst relative cost excess and worst constraint violation over the sequence.
@@ -116,13 +118,14 @@ def run_method(method, program, ticks, instances, reference_costs):
     """
     times, cost_error, violation, failures = [], 0.0, 0.0, 0
     cone = "pyramid" if method == "pyramid" else "soc"
-    paper_form = method in ("slsqp", "slsqp-1e-10")
+    paper_form = method.startswith("slsqp") and not method.endswith("-ours")
     cache = ProgramCache("osqp" if method in ("osqp", "pyramid") else "clarabel")
     for index, (tick, contacts) in enumerate(zip(ticks, instances, strict=True)):
         start = time.perf_counter()
         qp = build(program, tick, contacts, cone, reduce=not paper_form).qp
         if method.startswith("slsqp"):
-            ftol, maxiter = (1e-6, 200) if method == "slsqp" else (1e-10, 1000)
+            ftol, maxiter = (1e-6, 200) if method == "slsqp" else \
+                (float(method.split("-", 1)[1].removesuffix("-ours")), 1000)
             solution = solve_slsqp(qp, initial_guess(program, qp, tick), ftol=ftol,
                                    maxiter=maxiter)
         else:
@@ -140,14 +143,17 @@ def run_method(method, program, ticks, instances, reference_costs):
     return times, cost_error, violation, failures
 
 
-def methods_for(program: str) -> tuple[str, ...]:
+def methods_for(program: str, ftol_sweep: bool = False) -> tuple[str, ...]:
     methods = ["drake"]
     if program == "approach":
         methods.append("osqp")
     else:
         methods.append("pyramid")
     slsqp = ("slsqp", "slsqp-1e-10")
-    return (*methods, *slsqp, "slsqp-1e-10-ours") if program == "grasp" else (*methods, *slsqp)
+    if program != "grasp":
+        return (*methods, *slsqp)
+    sweep = ("slsqp-1e-07", "slsqp-1e-08", "slsqp-1e-09") if ftol_sweep else ()
+    return (*methods, *slsqp, *sweep, "slsqp-1e-10-ours")
 
 
 def main():
@@ -158,6 +164,8 @@ def main():
     parser.add_argument("--programs", default=",".join(PROGRAMS), help="comma-separated subset")
     parser.add_argument("--contacts", default=",".join(map(str, CONTACTS)),
                         help="comma-separated contact counts")
+    parser.add_argument("--ftol-sweep", action="store_true",
+                        help="also SLSQP at ftol 1e-7, 1e-8, 1e-9 on the grasp MPC")
     args = parser.parse_args()
     single_threaded_blas()
     ticks_per_case = 20 if args.quick else args.ticks
@@ -186,7 +194,7 @@ def main():
         start = time.perf_counter()
         ProgramCache("clarabel").get(references[0].structure)
         build_times.append(time.perf_counter() - start)
-        for method in methods_for(program):
+        for method in methods_for(program, args.ftol_sweep):
             result = run_method(method, program, ticks, instances, reference_costs)
             rows.append(Row(hand, program, m, method, *result))
     print_table(rows, build_times, ticks_per_case)
