@@ -148,6 +148,12 @@ class QpSolution:
     solve_time: float  # s, wall time of update + solve
 
 
+def empty_solution(qp: ConicQp, solver: str) -> QpSolution:
+    """The solution of a program with no variables (everything decided outside it)."""
+    return QpSolution(np.zeros(0), SolveStatus.SOLVED, solver, "nothing to solve", qp.constant,
+                      0.0, 0.0)
+
+
 def classify(qp: ConicQp, x: np.ndarray, solver_says_success: bool,
              finite: bool | None = None, within_bounds: bool = False
              ) -> tuple[SolveStatus, float]:

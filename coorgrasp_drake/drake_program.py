@@ -28,7 +28,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from coorgrasp_drake.conic_qp import ConicQp, QpSolution, QpStructure, SolveStatus, classify
+from coorgrasp_drake.conic_qp import ConicQp, QpSolution, QpStructure, classify, empty_solution
 from coorgrasp_drake.exceptions import ConfigError
 from coorgrasp_drake.slsqp import solve_slsqp
 
@@ -127,10 +127,9 @@ class DrakeConicProgram:
 
     def solve(self, qp: ConicQp, x0: np.ndarray | None = None) -> QpSolution:
         """Update, solve, and classify; never raises on solver failure."""
+        if not self.structure.num_vars:
+            return empty_solution(qp, self.solver_name)
         start = time.perf_counter()
-        if not self.structure.num_vars:  # everything was decided outside the program
-            return QpSolution(np.zeros(0), SolveStatus.SOLVED, self.solver_name, "nothing to solve",
-                              qp.constant, 0.0, time.perf_counter() - start)
         self.update(qp)
         result = self.solver.Solve(self.prog, x0 if self.uses_initial_guess else None,
                                    self.options)

@@ -14,16 +14,15 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
-from coorgrasp_drake.conic_qp import ConicQp, QpSolution, SolveStatus, classify
+from coorgrasp_drake.conic_qp import ConicQp, QpSolution, classify, empty_solution
 
 
 def solve_slsqp(qp: ConicQp, x0: np.ndarray | None = None, *, ftol: float = 1e-6,
                 maxiter: int = 200) -> QpSolution:
     """Solve `qp` with SLSQP and analytic gradients; never raises on failure."""
     n = qp.H.shape[0]
-    if n == 0:  # everything was decided outside the program
-        return QpSolution(np.zeros(0), SolveStatus.SOLVED, "SLSQP", "nothing to solve",
-                          qp.constant, 0.0, 0.0)
+    if n == 0:
+        return empty_solution(qp, "SLSQP")
     x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
     x0 = np.clip(x0, np.where(np.isfinite(qp.x_lb), qp.x_lb, -1e20),
                  np.where(np.isfinite(qp.x_ub), qp.x_ub, 1e20))
