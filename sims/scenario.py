@@ -45,7 +45,7 @@ from coorgrasp_drake.systems.control_clock import DEFAULT_STAGE_SPACING
 CONTACT_MODELS = ("hydroelastic_with_fallback", "hydroelastic", "point")
 APPROXIMATIONS = ("lagged", "sap", "similar", "tamsi")
 # How the Drake robot's joint targets move between control ticks (see StationConfig).
-COMMAND_INTERPOLATIONS = ("ramp", "stairs")
+COMMAND_INTERPOLATIONS = ("ramp", "lift_ramp", "stairs")
 
 
 @dc.dataclass
@@ -89,10 +89,11 @@ class SceneConfig:
 
 
 def _default_plant() -> MultibodyPlantConfig:
-    # 4 ms, the reference's MuJoCo step: with SAP, resting dgn objects drift < 0.04 mm over
-    # 2 s (as at 2 ms). SAP: under 'lagged' a grasped box slipped out of the Shadow hand
-    # during the lift (dgn_subset shadow grasp 1). See docs/design-decisions.md.
-    return MultibodyPlantConfig(time_step=0.004, contact_model="hydroelastic_with_fallback",
+    # 10 ms with ramped commands (StationConfig): 2.2-2.7x faster than the reference's 4 ms
+    # stairs with the same dgn_subset outcomes (issue 12; 20 ms breaks 6-8 of 13 grasps).
+    # SAP: under 'lagged' a grasped box slipped out of the Shadow hand during the lift
+    # (dgn_subset shadow grasp 1). See docs/design-decisions.md.
+    return MultibodyPlantConfig(time_step=0.01, contact_model="hydroelastic_with_fallback",
                                 discrete_contact_approximation="sap")
 
 
@@ -105,7 +106,8 @@ class StationConfig:
     stairs per control period, as the MuJoCo engine and the authors' MuJoCo do (5 stairs of
     20 ms); 'ramp' in one stair per plant step, so that the plant, which samples its desired
     state once per step, sees the joint targets move linearly from one command to the next
-    (the period must then be a whole number of plant steps).
+    (the period must then be a whole number of plant steps); 'lift_ramp' ramps the lift's
+    commands only and keeps the stairs before.
 
     `preset` names the entry of `sims/station_presets.yaml` these settings started from; it
     takes effect when a scenario is loaded from YAML (`load_scenario`), or through
@@ -119,7 +121,7 @@ class StationConfig:
     robot_resolution_hint: float = 0.004  # m, mesh size of the robot's curved primitives
     object_contact: ObjectContact = dc.field(default_factory=ObjectContact)
     stage_spacing: float = DEFAULT_STAGE_SPACING  # s between the stages of a control tick
-    command_interpolation: str = "stairs"  # one of COMMAND_INTERPOLATIONS
+    command_interpolation: str = "ramp"  # one of COMMAND_INTERPOLATIONS
     preset: str = "default"  # an entry of sims/station_presets.yaml
 
     @property

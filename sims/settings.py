@@ -53,7 +53,7 @@ def steps_per_period(period: float, time_step: float) -> int:
     steps = period / time_step
     if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
         raise ConfigError("station.plant.time_step", time_step,
-                          f"with command_interpolation 'ramp' the control period ({period} s) "
+                          f"with a ramped command interpolation the control period ({period} s) "
                           "must be a whole number of plant steps: use e.g. 0.004, 0.005 or "
                           "0.01 s, or command_interpolation 'stairs'")
     return int(round(steps))
@@ -73,6 +73,8 @@ class SceneSettings:
         control_period: s, the controller's period (1 / control_rate).
         substeps: command stairs per control period (`execution.substeps`; with the Drake
             station's 'ramp' interpolation, one per plant step).
+        lift_substeps: the same during the lift (one per plant step under 'ramp' and
+            'lift_ramp').
         stage_spacing: s between the stages of a Drake control tick.
         gravity: m/s^2, on the object only (the robot is weightless).
         object_mass: kg.
@@ -86,6 +88,7 @@ class SceneSettings:
     time_step: float
     control_period: float
     substeps: int
+    lift_substeps: int
     stage_spacing: float
     gravity: float
     object_mass: float
@@ -103,17 +106,20 @@ class SceneSettings:
 
         `interpolation` 'stairs' executes a command in `execution.substeps` stairs per
         control period; 'ramp' in one stair per engine step (the period must be a whole
-        number of steps).
+        number of steps); 'lift_ramp' the lift's commands in one stair per engine step,
+        the others in `execution.substeps` stairs.
         """
         scenario = scenario.validate()
         execution: ExecutionConfig = scenario.execution
         period = scenario.controller.dt
-        substeps = execution.substeps
-        if interpolation == "ramp":
-            substeps = steps_per_period(period, time_step)
+        substeps = lift_substeps = execution.substeps
+        if interpolation in ("ramp", "lift_ramp"):
+            lift_substeps = steps_per_period(period, time_step)
+            substeps = lift_substeps if interpolation == "ramp" else substeps
         return cls(
             time_step=float(time_step), control_period=period,
-            substeps=substeps, stage_spacing=scenario.station.stage_spacing,
+            substeps=substeps, lift_substeps=lift_substeps,
+            stage_spacing=scenario.station.stage_spacing,
             gravity=scenario.scene.gravity, object_mass=scenario.scene.object_mass,
             friction=dc.replace(scenario.scene.friction), lift=dc.replace(execution.lift),
             lift_joint=lift_joint_index(hand.joint_names, execution.lift.joint),

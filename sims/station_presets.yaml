@@ -13,9 +13,10 @@ reference:
   command_interpolation: stairs
 
 # Hand-object point contact (the robot geometry is not hydroelastic; object-table contact
-# stays hydroelastic), 10 ms steps, ramped commands.
+# stays hydroelastic) at 10 ms, with the reference's command stairs (a ramped lift let a
+# dropped box blow up on the table: see docs/design-decisions.md, issue 12).
 fast:
   plant:
     time_step: 0.01
   robot_hydroelastic: false
-  command_interpolation: ramp
+  command_interpolation: stairs

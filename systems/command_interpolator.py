@@ -40,16 +40,11 @@ def stair_fractions(clock: ControlClock, substeps: int, horizon: float) -> Piece
     1 (the whole step: the previous command's end).
     """
     ticks = int(np.ceil(horizon / clock.period))
-    latch = clock.offset(INTERPOLATE)
-    breaks = [0.0]
-    values = [1.0]
-    for k in range(ticks):
-        for j in range(substeps):
-            breaks.append(k * clock.period + latch + j * clock.period / substeps)
-            values.append((j + 1) / substeps)
-    breaks.append(ticks * clock.period + clock.period)
-    values.append(1.0)
-    return PiecewisePolynomial.ZeroOrderHold(breaks, np.array(values)[None, :])
+    k, j = np.meshgrid(np.arange(ticks), np.arange(substeps), indexing="ij")
+    stairs = (k * clock.period + clock.offset(INTERPOLATE) + j * clock.period / substeps).ravel()
+    breaks = np.concatenate([[0.0], stairs, [ticks * clock.period + clock.period]])
+    values = np.concatenate([[1.0], np.tile((np.arange(substeps) + 1) / substeps, ticks), [1.0]])
+    return PiecewisePolynomial.ZeroOrderHold(breaks, values[None, :])
 
 
 def _scaled_identity(n: int, s: PiecewisePolynomial) -> PathParameterizedTrajectory:
@@ -63,33 +58,46 @@ def _zeros(rows: int, cols: int) -> PiecewisePolynomial:
 
 
 class CommandLatch(LeafSystem):
-    """Input ports: command, path. Output ports (the discrete state, read in C++):
-    previous (q_prev), last_command (q_cur), last_step (q_cur - q_prev)."""
+    """Input ports: command, path, and with `lift_clock` lifting (1-vector, > 0.5 while the
+    lift runs). Output ports (the discrete state, read in C++): previous (q_prev),
+    last_command (q_cur), last_step (q_cur - q_prev), and with `lift_clock` stairs_step and
+    lift_step (last_step on the clock of the latched command's phase, 0 on the other)."""
 
-    def __init__(self, n: int, clock: ControlClock, horizon: float = DEFAULT_HORIZON):
+    def __init__(self, n: int, clock: ControlClock, horizon: float = DEFAULT_HORIZON, *,
+                 lift_clock: bool = False):
         super().__init__()
         self._clock = clock
         self._horizon = horizon
         self.command_port = self.DeclareVectorInputPort("command", n)
         self.path_port = self.DeclareAbstractInputPort("path", AbstractValue.Make(None))
+        self.lifting_port = self.DeclareVectorInputPort("lifting", 1) if lift_clock else None
         self._previous = self.DeclareDiscreteState(n)
         self._current = self.DeclareDiscreteState(n)
         self._step = self.DeclareDiscreteState(n)
+        self._clock_steps = (self.DeclareDiscreteState(n), self.DeclareDiscreteState(n)) \
+            if lift_clock else ()
         self.DeclarePeriodicDiscreteUpdateEvent(clock.period, clock.offset(INTERPOLATE),
                                                 self._latch)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.previous_port = self.DeclareStateOutputPort("previous", self._previous)
         self.last_command_port = self.DeclareStateOutputPort("last_command", self._current)
         self.last_step_port = self.DeclareStateOutputPort("last_step", self._step)
+        if lift_clock:
+            self.stairs_step_port = self.DeclareStateOutputPort("stairs_step",
+                                                                self._clock_steps[0])
+            self.lift_step_port = self.DeclareStateOutputPort("lift_step", self._clock_steps[1])
 
     def _initialize(self, context, discrete_state):
         path = self.path_port.Eval(context)
         if path is None:
             raise MissingPlan()
         start = np.asarray(path.start, dtype=float)
+        zero = start - start
         discrete_state.set_value(self._previous, start)
         discrete_state.set_value(self._current, start)
-        discrete_state.set_value(self._step, start - start)
+        discrete_state.set_value(self._step, zero)
+        for index in self._clock_steps:
+            discrete_state.set_value(index, zero)
 
     def _latch(self, context, discrete_state):
         if context.get_time() + self._clock.period > self._horizon:
@@ -99,43 +107,61 @@ class CommandLatch(LeafSystem):
                               "..., horizon=...))")
         q_prev = np.array(context.get_discrete_state(self._current).value())
         q_cur = np.array(self.command_port.Eval(context))
+        step = q_cur - q_prev
         discrete_state.set_value(self._previous, q_prev)
         discrete_state.set_value(self._current, q_cur)
-        discrete_state.set_value(self._step, q_cur - q_prev)
+        discrete_state.set_value(self._step, step)
+        if self._clock_steps:
+            lifting = self.lifting_port.Eval(context)[0] > 0.5
+            stairs, lift = self._clock_steps
+            discrete_state.set_value(lift if lifting else stairs, step)
+            discrete_state.set_value(stairs if lifting else lift, np.zeros_like(step))
 
 
 class CommandInterpolator(Diagram):
-    """Input ports: command, path. Output ports: desired_position (plant rate, (n,)),
-    last_command (q_cur), last_step (q_cur - q_prev). See the module docstring.
+    """Input ports: command, path, and with `lift_substeps` lifting. Output ports:
+    desired_position (plant rate, (n,)), last_command (q_cur), last_step (q_cur - q_prev).
+    See the module docstring.
 
     Args:
         n: joints.
         clock: the control clock (period, stage offsets).
         substeps: stairs per control period.
         horizon: s of simulated time covered; a latch after it raises ConfigError.
+        lift_substeps: stairs per period of the commands latched while lifting (None: as
+            `substeps`, and no lifting input).
     """
 
     def __init__(self, n: int, clock: ControlClock, substeps: int = 5,
-                 horizon: float = DEFAULT_HORIZON):
+                 horizon: float = DEFAULT_HORIZON, lift_substeps: int | None = None):
         super().__init__()
         builder = DiagramBuilder()
-        latch = builder.AddNamedSystem("latch", CommandLatch(n, clock, horizon))
-        fraction = builder.AddNamedSystem("stair_fraction", TrajectoryAffineSystem(
-            _zeros(0, 0), _zeros(0, n), _zeros(0, 1), _zeros(n, 0),
-            _scaled_identity(n, stair_fractions(clock, substeps, horizon)), _zeros(n, 1)))
-        adder = builder.AddNamedSystem("desired", Adder(2, n))
-        builder.Connect(latch.last_step_port, fraction.get_input_port())
+        lift_clock = lift_substeps is not None and lift_substeps != substeps
+        latch = builder.AddNamedSystem("latch", CommandLatch(n, clock, horizon,
+                                                             lift_clock=lift_clock))
+        clocks = [(latch.last_step_port, substeps)] if not lift_clock else \
+            [(latch.stairs_step_port, substeps), (latch.lift_step_port, lift_substeps)]
+        adder = builder.AddNamedSystem("desired", Adder(1 + len(clocks), n))
         builder.Connect(latch.previous_port, adder.get_input_port(0))
-        builder.Connect(fraction.get_output_port(), adder.get_input_port(1))
+        for i, (step_port, stairs) in enumerate(clocks):
+            fraction = builder.AddNamedSystem(
+                f"stair_fraction_{stairs}", TrajectoryAffineSystem(
+                    _zeros(0, 0), _zeros(0, n), _zeros(0, 1), _zeros(n, 0),
+                    _scaled_identity(n, stair_fractions(clock, stairs, horizon)),
+                    _zeros(n, 1)))
+            builder.Connect(step_port, fraction.get_input_port())
+            builder.Connect(fraction.get_output_port(), adder.get_input_port(1 + i))
         builder.ExportInput(latch.command_port, "command")
         builder.ExportInput(latch.path_port, "path")
+        if lift_clock:
+            builder.ExportInput(latch.lifting_port, "lifting")
         builder.ExportOutput(adder.get_output_port(), "desired_position")
         builder.ExportOutput(latch.last_command_port, "last_command")
         builder.ExportOutput(latch.last_step_port, "last_step")
         builder.BuildInto(self)
-        self.set_name("command_interpolator")
         self.command_port = self.GetInputPort("command")
         self.path_port = self.GetInputPort("path")
+        self.lifting_port = self.GetInputPort("lifting") if lift_clock else None
         self.desired_position_port = self.GetOutputPort("desired_position")
         self.last_command_port = self.GetOutputPort("last_command")
         self.last_step_port = self.GetOutputPort("last_step")

@@ -37,7 +37,7 @@ PATH_SOURCE = "guiding_path"
 def MakeGraspController(controller: PhasedController, kinematics=None, *,
                         plan: GraspPlan | None = None, execution: ExecutionConfig | None = None,
                         stage_spacing: float = DEFAULT_STAGE_SPACING,
-                        horizon: float = DEFAULT_HORIZON,
+                        horizon: float = DEFAULT_HORIZON, lift_substeps: int | None = None,
                         name: str = "grasp_controller") -> Diagram:
     """The controller sub-diagram of `controller` (any method of coorgrasp_drake.controllers).
 
@@ -49,6 +49,8 @@ def MakeGraspController(controller: PhasedController, kinematics=None, *,
         stage_spacing: s between the stages of a tick; 5 x spacing must be below
             the plant's time step.
         horizon: s of simulated time the command interpolator's stair clock covers.
+        lift_substeps: stairs per period of the lift's commands (None: execution.substeps);
+            e.g. plant steps per period for a ramped lift.
 
     A method with MPC stages (`controller.stages`) gets one system per stage
     (ApproachMpcSystem, GraspMpcSystem) behind a PortSwitch; any other method one
@@ -73,7 +75,8 @@ def MakeGraspController(controller: PhasedController, kinematics=None, *,
     lift_system = builder.AddNamedSystem(
         "lift_sequencer", LiftSequencer(n, lift_joint, clock, execution.lift))
     interpolator = builder.AddNamedSystem(
-        "command_interpolator", CommandInterpolator(n, clock, execution.substeps, horizon))
+        "command_interpolator",
+        CommandInterpolator(n, clock, execution.substeps, horizon, lift_substeps))
 
     builder.ExportInput(supervisor.inputs.contacts, "contacts")
     builder.ExportInput(supervisor.inputs.measured_position, "measured_position")
@@ -96,6 +99,8 @@ def MakeGraspController(controller: PhasedController, kinematics=None, *,
     builder.Connect(interpolator.last_command_port, lift_system.last_command_port)
     builder.Connect(supervisor.supervision_port, lift_system.supervision_port)
     builder.Connect(lift_system.output_port, interpolator.command_port)
+    if interpolator.lifting_port is not None:
+        builder.Connect(lift_system.lifting_port, interpolator.lifting_port)
 
     builder.ExportOutput(interpolator.desired_position_port, "desired_position")
     builder.ExportOutput(interpolator.last_command_port, "last_command")

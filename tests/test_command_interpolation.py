@@ -74,11 +74,12 @@ def test_latching_after_the_horizon_says_how_to_extend_it():
         interpolated(5, 0.004, ticks=8, horizon=0.5)
 
 
-def run_controller(toy_robot, toy_kinematics, substeps, ticks=70):
-    """The toy controller diagram in the slab world; the lift's desired z at every 4 ms."""
+def run_controller(toy_robot, toy_kinematics, substeps, lift_substeps=None, ticks=70):
+    """The toy controller diagram in the slab world: its commands, and the desired position
+    at every 4 ms with whether the lift had started."""
     world = SlabWorld(toy_kinematics, toy_robot)
     controller = make_controller("ours", toy_robot)
-    diagram = MakeGraspController(controller, toy_kinematics,
+    diagram = MakeGraspController(controller, toy_kinematics, lift_substeps=lift_substeps,
                                   execution=ExecutionConfig(substeps=substeps))
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
@@ -91,31 +92,43 @@ def run_controller(toy_robot, toy_kinematics, substeps, ticks=70):
 
     feed(path.start)
     simulator.Initialize()
-    z, commands = [], []
+    desired, lifting, commands = [], [], []
     for k in range(ticks):
         simulator.AdvanceTo(k * PERIOD + 0.001)
         commands.append(diagram.GetOutputPort("last_command").Eval(context).copy())
-        lifting = diagram.GetOutputPort("phase").Eval(context)[0] == GraspPhase.LIFT
+        lifts = diagram.GetOutputPort("phase").Eval(context)[0] == GraspPhase.LIFT
         for m in range(1, 26):  # the plant steps of this tick, up to the next tick
             simulator.AdvanceTo(k * PERIOD + m * 0.004)
-            if lifting:
-                z.append(diagram.GetOutputPort("desired_position").Eval(context)[2])
+            desired.append(diagram.GetOutputPort("desired_position").Eval(context).copy())
+            lifting.append(lifts)
         feed(commands[-1])
-    return np.array(commands), np.array(z), diagram.GetOutputPort("done").Eval(context)[0]
+    return (np.array(commands), np.array(desired), np.array(lifting),
+            diagram.GetOutputPort("done").Eval(context)[0])
 
 
 def test_the_ramped_lift_reaches_the_stairs_final_command(toy_robot, toy_kinematics):
-    stairs, z_stairs, done_stairs = run_controller(toy_robot, toy_kinematics, 5)
-    ramp, z_ramp, done_ramp = run_controller(toy_robot, toy_kinematics, 25)
+    stairs, desired_stairs, lifting, done_stairs = run_controller(toy_robot, toy_kinematics, 5)
+    ramp, desired_ramp, _, done_ramp = run_controller(toy_robot, toy_kinematics, 25)
     assert done_stairs == done_ramp == 1.0
     assert np.array_equal(ramp[-1], stairs[-1])  # the same final command, bit for bit
-    assert z_ramp[-1] == z_stairs[-1]
+    assert np.array_equal(desired_ramp[-1], desired_stairs[-1])
     # 0.2 m over 20 ticks: the stairs rise 2 mm every fifth plant step (100 stairs), the ramp
     # 0.4 mm at every step (500); the diffs miss the first rise, from the grasp's command.
+    z_stairs, z_ramp = desired_stairs[lifting, 2], desired_ramp[lifting, 2]
     rises_stairs = np.diff(z_stairs)[np.diff(z_stairs) > 1e-12]
     rises_ramp = np.diff(z_ramp)[np.diff(z_ramp) > 1e-12]
     assert np.allclose(rises_stairs, 0.2 / 100) and len(rises_stairs) == 100 - 1
     assert np.allclose(rises_ramp, 0.2 / 500) and len(rises_ramp) == 500 - 1
+
+
+def test_a_lift_ramp_keeps_the_stairs_before_the_lift(toy_robot, toy_kinematics):
+    _, stairs, lifting, _ = run_controller(toy_robot, toy_kinematics, 5)
+    _, ramp, _, _ = run_controller(toy_robot, toy_kinematics, 25)
+    _, lift_ramp, _, done = run_controller(toy_robot, toy_kinematics, 5, lift_substeps=25)
+    assert done == 1.0
+    assert np.array_equal(lift_ramp[~lifting], stairs[~lifting])  # bit for bit
+    assert not np.array_equal(lift_ramp[~lifting], ramp[~lifting])
+    assert np.array_equal(lift_ramp[lifting], ramp[lifting])  # the lift: one clock or two
 
 
 def test_frozen_values_are_shared_by_copies_of_a_context(toy_robot, toy_kinematics):

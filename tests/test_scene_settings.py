@@ -148,7 +148,11 @@ def test_the_ramp_is_one_stair_per_plant_step_and_mujoco_keeps_its_stairs():
     ramp = "{station: {plant: {time_step: 0.01}, command_interpolation: ramp}}"
     assert SceneSettings.drake(scenario("drake", ramp), hand).substeps == 10
     stairs = "{station: {plant: {time_step: 0.01}, command_interpolation: stairs}}"
-    assert SceneSettings.drake(scenario("drake", stairs), hand).substeps == 5
+    settings = SceneSettings.drake(scenario("drake", stairs), hand)
+    assert (settings.substeps, settings.lift_substeps) == (5, 5)
+    lift = "{station: {plant: {time_step: 0.004}, command_interpolation: lift_ramp}}"
+    settings = SceneSettings.drake(scenario("drake", lift), hand)
+    assert (settings.substeps, settings.lift_substeps) == (5, 25)
     assert build_engine(scenario("drake", ramp)).settings.execution.substeps == 10
     assert build_engine(scenario("mujoco", ramp)).settings.substeps == 5  # the authors' stairs
     with pytest.raises(ConfigError, match="whole number of plant steps"):

@@ -86,6 +86,7 @@ class DrakeEngine:
         kinematics = robot_kinematics(hand) if self.controller.needs_kinematics else None
         self.controller_diagram = builder.AddNamedSystem("controller", MakeGraspController(
             self.controller, kinematics, execution=self.settings.execution,
+            lift_substeps=self.settings.lift_substeps,
             stage_spacing=self.settings.stage_spacing))
         sensing = [plant.GetBodyByName(name, self.station.robot)
                    for name in hand.sensing_body_names]
