@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from coorgrasp_drake.exceptions import ConfigError, InvalidInput
@@ -28,6 +29,7 @@ from coorgrasp_drake.sims.bench.worker import apply_data_environment, run_task
 from coorgrasp_drake.sims.plans import builtin_top_grasp
 from coorgrasp_drake.sims.report import load_reference, write_report
 from coorgrasp_drake.sims.report.authors import position_agreement
+from coorgrasp_drake.sims.report.findings import bootstrap_mean
 
 SHORT = ("{controller: {path: {approach_duration: 0.5, grasp_duration: 0.5}}, "
          "execution: {lift: {duration: 0.3}}}")
@@ -463,3 +465,40 @@ def test_workers_over_their_memory_budget_are_replaced(plan_dir, tmp_path, monke
     assert len(pids) == 3 and len(set(pids)) == 3  # a fresh worker after every episode
     run_benchmark(cfg, tmp_path / "big", workers=1, progress=False, worker_memory_mb=0)
     assert len({row["worker_pid"] for row in read_rows(tmp_path / "big" / "episodes.jsonl")}) == 1
+
+
+def test_bootstrap_intervals_cover_the_mean_at_the_sampling_width():
+    rng = np.random.default_rng(3)
+    values = rng.normal(10.0, 2.0, size=400)
+    low, high = bootstrap_mean(values)
+    assert low < values.mean() < high
+    # 95 %: about +-1.96 standard errors (2 / sqrt(400) = 0.1)
+    assert high - low == pytest.approx(2 * 1.96 * 0.1, rel=0.15)
+    assert bootstrap_mean([4.0] * 10) == (4.0, 4.0)
+    assert bootstrap_mean([1.0]) is None and bootstrap_mean(values) == (low, high)  # seeded
+
+
+def test_report_checks_the_papers_findings_with_intervals(tmp_path):
+    rows = []
+    for method, pos, wrench, failures in (("ours", 3.0, 0.1, 0), ("no_arm", 6.0, 0.2, 0),
+                                          ("open_loop", 9.0, 0.4, 2)):
+        for d in range(8):
+            for g in range(5):
+                row = _row(method=method, grasp=f"g{g}", offset=0.02, direction=d,
+                           pos=pos + 0.1 * g, status="failure" if g < failures else "success")
+                rows.append({**row, "norm_wrench": wrench + 0.01 * d})
+    # Allegro: no_arm better than ours, and the intervals overlap.
+    rows += [{**_row(hand="allegro", method=m, grasp=f"g{g}", offset=0.02, pos=p + g),
+              "norm_wrench": 0.3} for m, p in (("ours", 5.0), ("no_arm", 4.0),
+                                               ("open_loop", 6.0)) for g in range(4)]
+    results = _write(tmp_path / "r", rows)
+    write_report(results)
+    found = {f["hand"]: f for f in json.loads((results / "report.json").read_text())["findings"]}
+    shadow, allegro = found["shadow"], found["allegro"]
+    assert shadow["pos_order"] and shadow["pos_separates"] and shadow["wrench_lowest"]
+    assert shadow["wrench_separates"] and shadow["sr_not_below_open_loop"]
+    assert shadow["sr"] == [100.0, pytest.approx(60.0)]
+    assert not allegro["pos_order"] and not allegro["pos_separates"]
+    assert allegro["wrench_lowest"] and not allegro["wrench_separates"]  # equal wrenches
+    text = (results / "report.md").read_text()
+    assert "## The paper's findings" in text and "Bootstrap 95 % intervals: drake, offset 2" in text

@@ -2,6 +2,7 @@
 
     stats     per-group SR and metrics from the results store's rows
     tables    Table II, Table V, errors, throughput (markdown)
+    findings  bootstrap 95 % intervals; the paper's findings checked
     charts    Fig. 8, tactile noise, wall time (PNG)
     authors   the authors' per_episode.csv matched to our episodes
     writer    write_report: report.md, report.csv, report.json and the PNGs

@@ -3,8 +3,9 @@
 Reads RESULTS/episodes.jsonl (and manifest.json) through the results store and
 writes RESULTS/report.md, report.csv (one line per engine x offset x noise x
 hand x method), report.json (everything, including per-episode agreement with
-the authors) and the PNGs: Table II, Table V, Fig. 8, the authors' results on
-the same episodes (`authors.py`) and throughput.
+the authors) and the PNGs: Table II, Table V, Fig. 8, bootstrap intervals and
+the paper's findings (`findings.py`), the authors' results on the same episodes
+(`authors.py`) and throughput.
 """
 
 from __future__ import annotations
@@ -17,6 +18,12 @@ from collections import Counter
 from coorgrasp_drake.sims.bench.store import json_safe
 from coorgrasp_drake.sims.report.authors import compare_reference, load_reference, reference_tables
 from coorgrasp_drake.sims.report.charts import plot_noise, plot_offsets, plot_wall_times
+from coorgrasp_drake.sims.report.findings import (
+    findings,
+    findings_table,
+    group_intervals,
+    interval_table,
+)
 from coorgrasp_drake.sims.report.stats import COUNTS, METRICS, group_stats, load_results, throughput
 from coorgrasp_drake.sims.report.tables import (
     error_table,
@@ -58,10 +65,14 @@ def write_report(results, *, reference=None) -> list[pathlib.Path]:
     reference_rows = load_reference(reference) if reference is not None else None
     comparison = compare_reference(rows, reference_rows) if reference_rows else {}
     speed = throughput(rows, manifest)
+    intervals = group_intervals(rows)
+    claims = findings(stats, intervals)
 
     markdown = report_header(rows, manifest, results) + ["## Table II", ""]
     for engine, offset, noise in setting_keys(stats):
         markdown += table_ii(stats, engine, offset, noise)
+        markdown += interval_table(stats, intervals, engine, offset, noise)
+    markdown += findings_table(claims)
     noise_lines = table_v(rows)
     if noise_lines:
         markdown += ["## Table V: tactile noise", ""] + noise_lines
@@ -97,7 +108,9 @@ def write_report(results, *, reference=None) -> list[pathlib.Path]:
         "results": results.resolve().name, "episodes": len(rows),
         "statuses": dict(Counter(row["status"] for row in rows)),
         "groups": [{"engine": k[0], "offset_cm": k[1], "noise": k[2], "hand": k[3],
-                    "method": k[4], **v} for k, v in stats.items()],
+                    "method": k[4], **v, "intervals": intervals.get(k)}
+                   for k, v in stats.items()],
+        "findings": claims,
         "reference": None if reference_rows is None else {
             "path": str(reference),
             "engines": {engine: {**{k: v for k, v in data.items() if k != "groups"},
