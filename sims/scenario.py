@@ -119,6 +119,11 @@ class StationConfig:
     # (False: they fall back to point contact against the compliant object).
     robot_hydroelastic: bool = True
     robot_resolution_hint: float = 0.004  # m, mesh size of the robot's curved primitives
+    # m the object starts pressed into the table. Resting exactly on it, the object has no
+    # contact surface in the first step and falls g dt^2 (1 mm at 10 ms) into the stiff
+    # table, which threw 22-26 % of the planned random_urdfs objects before any touch;
+    # 0.02 mm: 0.4 % (issue 12, docs/design-decisions.md).
+    object_start_depth: float = 2.0e-5
     object_contact: ObjectContact = dc.field(default_factory=ObjectContact)
     stage_spacing: float = DEFAULT_STAGE_SPACING  # s between the stages of a control tick
     command_interpolation: str = "ramp"  # one of COMMAND_INTERPOLATIONS
@@ -142,6 +147,9 @@ class StationConfig:
                               f"choose one of {', '.join(APPROXIMATIONS)}")
         if not self.stage_spacing > 0:
             raise ConfigError("station.stage_spacing", self.stage_spacing, "must be > 0 s")
+        if not 0.0 <= self.object_start_depth <= 1e-3:
+            raise ConfigError("station.object_start_depth", self.object_start_depth,
+                              "use 0 to 0.001 m (default 2e-5)")
         if self.command_interpolation not in COMMAND_INTERPOLATIONS:
             raise ConfigError("station.command_interpolation", self.command_interpolation,
                               f"choose one of {', '.join(COMMAND_INTERPOLATIONS)}")

@@ -1,7 +1,7 @@
 """MakeGraspStation: the hand-arm robot, a table and one object in a discrete MultibodyPlant.
 
 The station is the simulated world only (no controller): a MultibodyPlant from
-the scenario's `station.plant` (Drake's MultibodyPlantConfig: 4 ms, SAP,
+the scenario's `station.plant` (Drake's MultibodyPlantConfig: 10 ms, SAP,
 hydroelastic with fallback by default) with a compliant hydroelastic object
 and rigid table and robot geometry ('point' contact is the fast option),
 SceneGraph, PD-controlled joint actuators fed through the robot's
@@ -111,13 +111,16 @@ class GraspStation:
 
 def object_start_pose(grasp: PlannedGrasp, object_model: ObjectModel, scenario: GraspScenario
                       ) -> RigidTransform:
-    """The plan's object pose, shifted by the perturbation and lifted out of the table.
+    """The plan's object pose, shifted by the perturbation and set on the table.
 
     The plans' poses leave the lowest point up to 3.7 mm below z = 0; the stiff
-    compliant contact would throw the object up, so it starts just on the table.
+    compliant contact would throw the object up, so its lowest point starts
+    `station.object_start_depth` (0.02 mm) into the table: deep enough for a contact
+    surface at the first step, so that the object does not fall into the table.
     """
     return pose_to_rigid_transform(place_on_table(
-        object_model, perturbed_pose(grasp.object_pose, scenario.offset, scenario.direction)))
+        object_model, perturbed_pose(grasp.object_pose, scenario.offset, scenario.direction),
+        clearance=-scenario.station.object_start_depth))
 
 
 def MakeGraspStation(scenario: GraspScenario, meshcat: Meshcat | None = None, *,

@@ -194,3 +194,23 @@ def test_the_fast_preset_has_point_contact_between_hand_and_object_only():
     assert default["hand_object"] == {"surface"} and default["object_table"] == {"surface"}
     fast = squeezed_contacts("{station: {preset: fast}}")
     assert fast["hand_object"] == {"point"} and fast["object_table"] == {"surface"}
+
+
+def test_the_drake_object_starts_pressed_into_the_table_by_the_start_depth():
+    lowest = {}
+    for depth in (0.0, 2e-5, 1e-3):
+        engine = build_engine(scenario("drake", f"{{station: {{object_start_depth: {depth}}}}}"))
+        plant = engine.station.plant
+        context = plant.GetMyContextFromRoot(engine.context)
+        query = plant.get_geometry_query_input_port().Eval(context)
+        # The deepest object-table penetration of the start pose is the start depth.
+        table = plant.GetCollisionGeometriesForBody(plant.world_body())[0]
+        depths = [pair.depth for pair in query.ComputePointPairPenetration()
+                  if table in (pair.id_A, pair.id_B)]
+        lowest[depth] = -max(depths, default=0.0)
+    assert lowest[0.0] == pytest.approx(0.0, abs=1e-9)
+    assert lowest[2e-5] == pytest.approx(-2e-5, abs=1e-9)
+    assert lowest[1e-3] == pytest.approx(-1e-3, abs=1e-9)
+    assert station_preset("reference").object_start_depth == 0.0
+    with pytest.raises(ConfigError, match="station.object_start_depth"):
+        scenario("drake", "{station: {object_start_depth: 0.01}}")
