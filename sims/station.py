@@ -1,7 +1,7 @@
 """MakeGraspStation: the hand-arm robot, a table and one object in a discrete MultibodyPlant.
 
 The station is the simulated world only (no controller): a MultibodyPlant from
-the scenario's `station.plant` (Drake's MultibodyPlantConfig: 10 ms, SAP,
+the scenario's `station.plant` (Drake's MultibodyPlantConfig: 5 ms, SAP,
 hydroelastic with fallback by default) with a compliant hydroelastic object
 and rigid table and robot geometry ('point' contact is the fast option),
 SceneGraph, PD-controlled joint actuators fed through the robot's
