@@ -15,9 +15,12 @@ reference:
 
 # Hand-object point contact (the robot geometry is not hydroelastic; object-table contact
 # stays hydroelastic) at 10 ms, with the reference's command stairs (a ramped lift let a
-# dropped box blow up on the table: see docs/design-decisions.md, issue 12).
+# dropped box blow up on the table) and the object just on the table (its start depth moved
+# three Shadow dgn_subset outcomes at 10 ms). 10 ms is for the dgn_subset hands and objects:
+# a small planned object spinning free can diverge (docs/design-decisions.md, issue 12).
 fast:
   plant:
     time_step: 0.01
   robot_hydroelastic: false
   command_interpolation: stairs
+  object_start_depth: 0.0
