@@ -181,24 +181,30 @@ def _episodes(hand: str, preset: str, grasps: list[int]) -> dict:
     return {"rows": rows, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
-def _child(hand: str, preset: str, grasps: list[int], queue) -> None:
+def _child(function, args: tuple, queue) -> None:
     try:
-        queue.put(_episodes(hand, preset, grasps))
+        queue.put(function(*args))
     except BaseException as error:  # the parent must not wait for rows that never come
         queue.put({"error": f"{type(error).__name__}: {error}"})
         raise
 
 
-def run_case(hand: str, preset: str, grasps: list[int]) -> dict:
+def run_spawned(function, args: tuple, label: str) -> dict:
+    """`function(*args)` (a dict) in a spawned process, a fresh interpreter with its own
+    peak RSS; RuntimeError naming `label` if it raised."""
     context = mp.get_context("spawn")
     queue = context.Queue()
-    process = context.Process(target=_child, args=(hand, preset, grasps, queue))
+    process = context.Process(target=_child, args=(function, args, queue))
     process.start()
     out = queue.get()
     process.join()
     if "error" in out:
-        raise RuntimeError(f"{hand} / {preset}: {out['error']}")
+        raise RuntimeError(f"{label}: {out['error']}")
     return out
+
+
+def run_case(hand: str, preset: str, grasps: list[int]) -> dict:
+    return run_spawned(_episodes, (hand, preset, grasps), f"{hand} / {preset}")
 
 
 # -- Newton iterations under gdb --------------------------------------------------------------

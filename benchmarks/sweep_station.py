@@ -25,14 +25,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import os
 import pathlib
 import resource
 import statistics
 import time
 
-from bench_episode import HANDS, RESULTS, compare, parse_grasps, reference_rows
+from bench_episode import HANDS, RESULTS, compare, parse_grasps, reference_rows, run_spawned
 
 REF = "{station: {preset: reference}}"
 TEN_MS = "{station: {plant: {time_step: 0.01}, command_interpolation: lift_ramp}}"
@@ -80,14 +79,6 @@ SWEEPS = {
 }
 
 
-def _measure(hand: str, text: str, grasps: list[int], queue) -> None:
-    try:
-        queue.put(_episodes(hand, text, grasps))
-    except BaseException as error:  # the parent must not wait for rows that never come
-        queue.put({"error": f"{type(error).__name__}: {error}"})
-        raise
-
-
 def _episodes(hand: str, text: str, grasps: list[int]) -> dict:
     import copy
 
@@ -115,15 +106,7 @@ def _episodes(hand: str, text: str, grasps: list[int]) -> dict:
 
 def run_option(hand: str, text: str, grasps: list[int]) -> dict:
     """Run one (option, hand) in a spawned process; its rows and peak RSS."""
-    context = mp.get_context("spawn")
-    queue = context.Queue()
-    process = context.Process(target=_measure, args=(hand, text, grasps, queue))
-    process.start()
-    out = queue.get()
-    process.join()
-    if "error" in out:
-        raise RuntimeError(f"{hand} with {text}: {out['error']}")
-    return out
+    return run_spawned(_episodes, (hand, text, grasps), f"{hand} with {text}")
 
 
 def main():
