@@ -499,6 +499,10 @@ def test_report_checks_the_papers_findings_with_intervals(tmp_path):
     assert shadow["wrench_separates"] and shadow["sr_not_below_open_loop"]
     assert shadow["sr"] == [100.0, pytest.approx(60.0)]
     assert not allegro["pos_order"] and not allegro["pos_separates"]
+    without_no_arm = [r for r in rows if not (r["hand"] == "shadow" and r["method"] == "no_arm")]
+    write_report(_write(tmp_path / "no_arm", without_no_arm))
+    found = json.loads((tmp_path / "no_arm" / "report.json").read_text())["findings"]
+    assert next(f for f in found if f["hand"] == "shadow")["pos_order"]  # ours < open loop
     assert allegro["wrench_lowest"] and not allegro["wrench_separates"]  # equal wrenches
     text = (results / "report.md").read_text()
     assert "## The paper's findings" in text and "Bootstrap 95 % intervals: drake, offset 2" in text

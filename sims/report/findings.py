@@ -5,7 +5,8 @@ the SR over valid episodes and of the mean Pos, Rot and wrench over successes, p
 (engine, offset cm, noise, hand, method). Findings (paper, Sec. VI-B): at a nonzero
 offset ours has the lowest position error (ours < no_arm < open loop) and the lowest
 wrench, with intervals that separate from open loop's, and ours' SR is at least open
-loop's. Each is reported per engine, offset, noise and hand as holds / does not hold.
+loop's (where no_arm did not run, the position order is ours < open loop). Each is
+reported per engine, offset, noise and hand as holds / does not hold.
 """
 
 from __future__ import annotations
@@ -107,10 +108,13 @@ def findings(stats: dict[tuple, dict], intervals: dict[tuple, dict]) -> list[dic
                 or open_loop["pos_err_mm_mean"] is None:
             continue
         pos = {m: g["pos_err_mm_mean"] for m, g in (("ours", ours), ("no_arm", no_arm),
-                                                     ("open_loop", open_loop)) if g}
+                                                     ("open_loop", open_loop))
+               if g and g["pos_err_mm_mean"] is not None}
         others = [key[4] for key in stats if key[:4] == prefix
                   and key[4] != "ours" and stats[key]["norm_wrench_mean"] is not None]
-        order = pos.get("no_arm") is not None and pos["ours"] < pos["no_arm"] < pos["open_loop"]
+        # ours < no_arm < open loop; ours < open loop where no_arm did not run.
+        order = (pos["ours"] < pos["no_arm"] < pos["open_loop"] if "no_arm" in pos
+                 else pos["ours"] < pos["open_loop"])
         out.append({
             "engine": engine, "offset_cm": offset, "noise": noise, "hand": hand,
             "pos_order": order, "pos": pos,
