@@ -506,3 +506,13 @@ def test_report_checks_the_papers_findings_with_intervals(tmp_path):
     assert allegro["wrench_lowest"] and not allegro["wrench_separates"]  # equal wrenches
     text = (results / "report.md").read_text()
     assert "## The paper's findings" in text and "Bootstrap 95 % intervals: drake, offset 2" in text
+
+
+def test_the_error_table_groups_messages_that_differ_in_drake_source_ids(tmp_path):
+    message = "RuntimeError: SceneGraph encountered a non-finite value ... source id {} and name"
+    rows = [{**_row(grasp=f"g{i}", status="error"), "message": message.format(16 + i) + "\ntb"}
+            for i in range(3)]
+    write_report(_write(tmp_path / "r", rows))
+    text = (tmp_path / "r" / "report.md").read_text()
+    assert "| drake | shadow | 3 | `RuntimeError: SceneGraph encountered a non-finite value ... " \
+           "source id N and name` |" in text

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import re
 from collections import Counter
 from collections.abc import Iterable, Sequence
 
@@ -118,8 +119,7 @@ def table_v(rows: Sequence[dict]) -> list[str]:
 
 def error_table(rows: Sequence[dict]) -> list[str]:
     """Distinct error messages (first line) per engine and hand, with counts."""
-    errors = Counter((row["engine"], row["hand"], (row.get("message") or "").splitlines()[0]
-                      if row.get("message") else "")
+    errors = Counter((row["engine"], row["hand"], _first_line(row.get("message")))
                      for row in rows if row["status"] == ERROR)
     if not errors:
         return []
@@ -127,6 +127,11 @@ def error_table(rows: Sequence[dict]) -> list[str]:
     out += markdown_table(["Engine", "Hand", "Episodes", "Message"],
                   [[e, h, n, f"`{m[:300]}`"] for (e, h, m), n in sorted(errors.items())])
     return out + [""]
+
+
+def _first_line(message: str | None) -> str:
+    """The message's first line with run-specific numbers (Drake's source ids) masked."""
+    return re.sub(r"source id \d+", "source id N", message.splitlines()[0]) if message else ""
 
 
 def fmt(value, digits: int = 2) -> str:
