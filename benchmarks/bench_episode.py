@@ -12,7 +12,8 @@ box) and reports per episode, as medians:
   latch, tactile estimator), lift (AdvanceTo during the lift, without the controller),
   evaluation (the rest: the tick loop's records and the metrics);
 - the status changes and the median |pos_err - pos_err_ref| (mm) against the Drake 'ours'
-  rows at offset 0 of docs/results/dgn_subset (the reference preset must give 0 of both);
+  rows at offset 0 of docs/results/dgn_subset_drake_reference (the station before issue 12:
+  the reference preset must give 0 of both);
 - the process's peak RSS.
 
 pydrake does not expose SAP's statistics. With `--newton` (needs gdb), one grasp per hand
@@ -47,7 +48,7 @@ import tempfile
 import time
 
 HERE = pathlib.Path(__file__).resolve().parent
-RESULTS = HERE.parent / "docs" / "results" / "dgn_subset" / "episodes.jsonl.gz"
+RESULTS = HERE.parent / "docs" / "results" / "dgn_subset_drake_reference" / "episodes.jsonl.gz"
 HANDS = ("allegro", "leap_tac3d", "shadow")
 PRESETS = ("reference", "default", "fast")
 PARTS = ("build", "simulate", "controller", "lift", "evaluation")

@@ -7,7 +7,7 @@ position error, wall and CPU seconds (time.process_time, the whole episode: buil
 evaluation) and the process's peak RSS. The table gives per (option, hand): the median CPU
 and wall seconds per episode, the CPU ratio against the first option (median over grasps
 of first / option), the statuses that differ from the reference rows (default: the Drake
-'ours' rows at offset 0 of docs/results/dgn_subset), the median and largest
+'ours' rows at offset 0 of docs/results/dgn_subset_drake_reference), the median and largest
 |pos_err - pos_err_ref| in mm over episodes successful in both, and every grasp that moved
 by more than 5 mm.
 
