@@ -37,7 +37,7 @@ density; nothing of the URDFs' placeholder inertia or friction is read.
 
 Stable poses: mesh objects use trimesh's `compute_stable_poses` (quasi-static
 drop probabilities) on the convex hull of the pieces with the pieces' centre of
-mass (needs networkx, in the extra `objects`); primitives use the same
+mass (networkx, a dependency, is its graph library); primitives use the same
 quasi-static rule in closed form (`primitive_stable_rotations`), since a
 tessellated curved primitive would give one spurious pose per facet. Pose
 index k is the k-th most probable; `seeded_pose` draws one by its probability.

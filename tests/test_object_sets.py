@@ -221,7 +221,6 @@ def _rests_alike(shape: str, axis_hint, down_a, down_b) -> bool:
 
 
 def test_primitive_stable_poses_are_trimesh_s_on_a_tessellation():
-    pytest.importorskip("networkx", reason="trimesh stable poses: pip install networkx")
     down_W = np.array([0.0, 0.0, -1.0])
     for shape, index in first_of_each_shape().items():
         description = primitive_description(index)
@@ -292,7 +291,6 @@ def test_every_primitive_pose_rests_on_the_table():
 # -- random_urdfs -----------------------------------------------------------------------
 @needs_random_urdfs
 def test_random_urdfs_object_0_is_its_shipped_pieces():
-    pytest.importorskip("networkx", reason="trimesh stable poses: pip install networkx")
     path = ru.obj_path(0)
     obj = resolve_object("random_urdfs/000/0.015/0")
     model = obj.load()
@@ -316,7 +314,6 @@ def test_random_urdfs_object_0_is_its_shipped_pieces():
 
 @needs_random_urdfs
 def test_random_urdfs_poses_are_trimesh_s():
-    pytest.importorskip("networkx", reason="trimesh stable poses: pip install networkx")
     spec = ObjectSpec("random_urdfs", "001", 0.015)
     first = resolve_object(spec)
     model = first.load()
@@ -435,7 +432,6 @@ def write_mesh_folder(folder: pathlib.Path) -> pathlib.Path:
 
 @needs_coacd
 def test_meshes_are_decomposed_once_and_rest_on_the_table(tmp_path, monkeypatch):
-    pytest.importorskip("networkx", reason="trimesh stable poses: pip install networkx")
     folder = write_mesh_folder(tmp_path / "objs")
     specs = {s.name: s for s in parse_object_set(f"meshes:{folder}").specs}
     assert list(specs) == ["box.stl", "open.ply", "ring.obj"]
