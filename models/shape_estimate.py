@@ -64,6 +64,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses as dc
 import heapq
+import itertools
 import math
 from typing import NamedTuple
 
@@ -478,25 +479,26 @@ def split_pieces(voxels: VoxelSet, settings: EstimateSettings) -> list[VoxelPiec
     if start is None:
         return []
     done: list[VoxelPiece] = []
-    queue: list[tuple[float, int, VoxelPiece]] = []
+    queue: list[tuple[float, int, int, VoxelPiece]] = []
+    pushed = itertools.count()  # breaks the ties the first two keys leave: never a piece
 
     def push(piece: VoxelPiece) -> None:
         if piece.count * cell >= settings.min_fill * piece.volume:
             done.append(piece)
         else:
             heapq.heappush(queue, (piece.count * cell - piece.volume, len(queue) + len(done),
-                                   piece))
+                                   next(pushed), piece))
 
     push(start)
     while queue and len(done) + len(queue) < settings.max_pieces:
-        piece = heapq.heappop(queue)[2]
+        piece = heapq.heappop(queue)[-1]
         halves = best_cut(voxels, piece, CUT_FRACTIONS)
         if halves is None:
             done.append(piece)
             continue
         for half in halves:
             push(half)
-    pieces = done + [entry[2] for entry in queue]
+    pieces = done + [entry[-1] for entry in queue]
     return [p for p in pieces if p.count >= settings.min_piece_voxels] \
         or [max(pieces, key=lambda p: p.count)]
 

@@ -312,6 +312,15 @@ def test_carving_opens_visible_concavities_of_a_random_urdf():
     assert carved.quality.coverage > 0.9
 
 
+@needs_random_urdfs
+def test_pieces_of_equal_priority_are_split_without_comparing_pieces():
+    """random_urdfs 507 queues two pieces with equal empty volume and equal push count; the
+    heap once compared the pieces themselves (ValueError, a planner error at scale)."""
+    _, view = single_view_object(resolve_object("random_urdfs/507/0.015/0"), 0)
+    assert len(view.estimate.pieces_W) >= 1
+    assert view.quality.coverage > 0.8  # most of the true object (median 0.99 on the set)
+
+
 def test_estimate_without_the_view_is_the_mirrored_hull():
     mesh, X_WC = box_on_table(), known_camera()
     cloud = depth_cloud(mesh, X_WC, DepthCameraConfig(), np.random.default_rng(0))
