@@ -21,11 +21,12 @@ class MpcSystem(CommandSystem):
 
     def __init__(self, controller: CoorGraspController, stage: MpcStage, clock: ControlClock,
                  kinematics):
-        super().__init__(controller, (stage.phase,), clock, kinematics)
+        super().__init__(controller, (stage.phase,), clock, self._solve_stage, kinematics)
         self.stage = stage
         self.program = stage.program
 
-    def decide(self, supervision, observation, path, u_prev):
+    def _solve_stage(self, supervision, observation, path, u_prev):
+        """The stage's MPC tick, solved, as a Command."""
         tick = self.stage.make_tick(supervision, observation, path, u_prev)
         solution = self.program.solve(tick)
         return self._controller.stage_command(self.stage, tick, solution, supervision,

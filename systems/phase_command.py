@@ -13,7 +13,7 @@ The MPC methods get one system per stage instead (`mpc_systems.py`).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -30,15 +30,20 @@ from coorgrasp_drake.systems.frozen_value import FrozenValue, frozen
 COMMAND_PHASES = (GraspPhase.APPROACH, GraspPhase.GRASP)
 
 
+# (supervision, observation, path, u_prev) -> this tick's Command in an owned phase.
+Decide = Callable[[Supervision, Observation, GuidingPath, np.ndarray], Command]
+
+
 class CommandSystem(LeafSystem):
     """Input ports: contacts, measured_position, last_command, path, last_step, supervision.
     Output ports: command ((n,) next q_d), status (abstract Command, or None before the first
-    decision)."""
+    decision). `decide` computes the Command of a tick in an owned phase."""
 
     def __init__(self, controller: PhasedController, phases: Iterable[GraspPhase],
-                 clock: ControlClock, kinematics=None):
+                 clock: ControlClock, decide: Decide, kinematics=None):
         super().__init__()
         self._controller = controller
+        self._decide = decide
         self._phases = frozenset(phases)
         n = controller.robot.num_joints
         self.inputs = ObservationPorts(self, n, clock, kinematics)
@@ -61,18 +66,13 @@ class CommandSystem(LeafSystem):
         """The last decided Command (its `tick` says when), or None."""
         return context.get_abstract_state(self._state).get_value().value
 
-    def decide(self, supervision: Supervision, observation: Observation, path: GuidingPath,
-               u_prev: np.ndarray) -> Command:
-        """This tick's Command in an owned phase (subclasses say how)."""
-        raise NotImplementedError(f"{type(self).__name__} must implement decide()")
-
     def _update(self, context, state):
         supervision: Supervision = self.supervision_port.Eval(context)
         if supervision.finished or supervision.phase not in self._phases:
             return
         observation = self.inputs.observation(context)
-        command = self.decide(supervision, observation, self.inputs.path_value(context),
-                              np.asarray(self.last_step_port.Eval(context)))
+        command = self._decide(supervision, observation, self.inputs.path_value(context),
+                               np.asarray(self.last_step_port.Eval(context)))
         state.get_mutable_abstract_state(self._state).set_value(
             FrozenValue(stamped(command, observation.tick)))
 
@@ -86,7 +86,4 @@ class PhaseCommandSystem(CommandSystem):
     """A method's command law (`controller.command`) in the approach and grasp phases."""
 
     def __init__(self, controller: PhasedController, clock: ControlClock, kinematics=None):
-        super().__init__(controller, COMMAND_PHASES, clock, kinematics)
-
-    def decide(self, supervision, observation, path, u_prev) -> Command:
-        return self._controller.command(supervision, observation, path, u_prev)
+        super().__init__(controller, COMMAND_PHASES, clock, controller.command, kinematics)
