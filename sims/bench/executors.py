@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import wait
 
 from coorgrasp_drake.exceptions import ConfigError
@@ -197,13 +197,20 @@ def run_ray(tasks: Sequence[dict], address: str | None,
     """
     ray = ray_module(address)
     remote = ray.remote(num_cpus=1, max_retries=0, max_calls=episodes_per_worker)(run_task)
+    yield from ray_as_completed(ray, remote, tasks, lambda task, error: crash_row(
+        task, f"the Ray task failed: {type(error).__name__}: {error}"))
+
+
+def ray_as_completed(ray, remote, tasks: Sequence[dict], failed: Callable) -> Iterator:
+    """`remote` (a Ray remote function) on every task; the results as they finish, and
+    `failed(task, error)` for a task whose worker or node was lost."""
     running = {remote.remote(task): task for task in tasks}
     while running:
         done, _ = ray.wait(list(running), num_returns=1)
         for ref in done:
             task = running.pop(ref)
             try:
-                row = ray.get(ref)
-            except Exception as error:  # noqa: BLE001 - a lost worker or node: the episode fails
-                row = crash_row(task, f"the Ray task failed: {type(error).__name__}: {error}")
-            yield row
+                result = ray.get(ref)
+            except Exception as error:  # noqa: BLE001 - a lost worker or node: that task fails
+                result = failed(task, error)
+            yield result

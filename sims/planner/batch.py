@@ -244,20 +244,13 @@ def _local(tasks: Sequence[dict], workers: int) -> Iterator[dict]:
 
 
 def _ray(tasks: Sequence[dict], address: str) -> Iterator[dict]:
-    from coorgrasp_drake.sims.bench.executors import ray_module  # optional dependency
+    from coorgrasp_drake.sims.bench.executors import ray_as_completed, ray_module
 
     ray = ray_module(address)
     remote = ray.remote(num_cpus=1, max_retries=0)(plan_one)
-    running = {remote.remote(task): task for task in tasks}
-    while running:
-        done, _ = ray.wait(list(running), num_returns=1)
-        for ref in done:
-            task = running.pop(ref)
-            try:
-                yield ray.get(ref)
-            except Exception as error:  # noqa: BLE001 - a lost worker: the object failed
-                yield dc.asdict(ObjectResult(task["object_id"], [], 0, {"error": 1}, {}, 0.0,
-                                             0.0, error=f"Ray task failed: {error}"))
+    yield from ray_as_completed(ray, remote, tasks, lambda task, error: dc.asdict(ObjectResult(
+        task["object_id"], [], 0, {"error": 1}, {}, 0.0, 0.0,
+        error=f"Ray task failed: {error}")))
 
 
 # -- the run ----------------------------------------------------------------------------------
