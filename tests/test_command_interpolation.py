@@ -85,12 +85,7 @@ def run_controller(toy_robot, toy_kinematics, substeps, lift_substeps=None, tick
     context = simulator.get_mutable_context()
     path = SetGraspPlan(diagram, context, slab_plan(TOY_JOINTS))
 
-    def feed(q_d):
-        q = world.settle(q_d)
-        diagram.GetInputPort("contacts").FixValue(context, tuple(world.contacts(q)))
-        diagram.GetInputPort("measured_position").FixValue(context, q)
-
-    feed(path.start)
+    world.feed(diagram, context, path.start)
     simulator.Initialize()
     desired, lifting, commands = [], [], []
     for k in range(ticks):
@@ -101,7 +96,7 @@ def run_controller(toy_robot, toy_kinematics, substeps, lift_substeps=None, tick
             simulator.AdvanceTo(k * PERIOD + m * 0.004)
             desired.append(diagram.GetOutputPort("desired_position").Eval(context).copy())
             lifting.append(lifts)
-        feed(commands[-1])
+        world.feed(diagram, context, commands[-1])
     return (np.array(commands), np.array(desired), np.array(lifting),
             diagram.GetOutputPort("done").Eval(context)[0])
 

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
+from object_data import needs_random_urdfs
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
@@ -37,13 +38,6 @@ from coorgrasp_drake.models.object_sets import (
 )
 from coorgrasp_drake.plan_io import PRIMITIVES
 
-try:
-    ru.random_urdfs_root()
-    HAVE_RANDOM_URDFS = True
-except InvalidInput:
-    HAVE_RANDOM_URDFS = False
-needs_random_urdfs = pytest.mark.skipif(
-    not HAVE_RANDOM_URDFS, reason=f"pybullet_data is not installed: {ru.INSTALL_HINT}")
 needs_coacd = pytest.mark.skipif(
     not coacd_available(), reason=f"coacd is not installed: {convex_decomposition.INSTALL_HINT}")
 

@@ -14,10 +14,10 @@ import pathlib
 import numpy as np
 import pytest
 import trimesh
+from object_data import needs_random_urdfs
 from scipy.spatial.transform import Rotation
 
 from coorgrasp_drake.exceptions import InvalidInput
-from coorgrasp_drake.models import random_urdfs as ru
 from coorgrasp_drake.models.depth_camera import (
     DepthCameraConfig,
     camera_distance_elevation,
@@ -52,13 +52,6 @@ from coorgrasp_drake.models.single_view import (
     view_direction_W,
 )
 
-try:
-    ru.random_urdfs_root()
-    HAVE_RANDOM_URDFS = True
-except InvalidInput:
-    HAVE_RANDOM_URDFS = False
-needs_random_urdfs = pytest.mark.skipif(
-    not HAVE_RANDOM_URDFS, reason=f"pybullet_data is not installed: {ru.INSTALL_HINT}")
 needs_embree = pytest.mark.skipif(not embree_available(), reason="embreex is not installed")
 
 SIGMA = 0.001

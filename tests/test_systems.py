@@ -21,19 +21,14 @@ def run_diagram(method, robot, kinematics, ticks=70):
     path = SetGraspPlan(diagram, context, slab_plan(TOY_JOINTS))
     period = controller.config.dt
 
-    def feed(q_d):
-        q = world.settle(q_d)
-        diagram.GetInputPort("contacts").FixValue(context, tuple(world.contacts(q)))
-        diagram.GetInputPort("measured_position").FixValue(context, q)
-
-    feed(path.start)
+    world.feed(diagram, context, path.start)
     simulator.Initialize()
     commands, phases = [], []
     for k in range(ticks):
         simulator.AdvanceTo(k * period + 0.001)  # every stage of tick k has run
         commands.append(diagram.GetOutputPort("last_command").Eval(context).copy())
         phases.append(GraspPhase(int(diagram.GetOutputPort("phase").Eval(context)[0])))
-        feed(commands[-1])
+        world.feed(diagram, context, commands[-1])
     return diagram, context, commands, phases
 
 

@@ -75,6 +75,13 @@ class SlabWorld:
         raise RuntimeError(
             f"SlabWorld.settle did not converge: |gradient| = {np.abs(gradient).max():.2e}")
 
+    def feed(self, diagram, context, q_d):
+        """Settle the fingers under q_d and fix a controller diagram's contacts and
+        measured_position inputs to the settled state."""
+        q = self.settle(q_d)
+        diagram.GetInputPort("contacts").FixValue(context, tuple(self.contacts(q)))
+        diagram.GetInputPort("measured_position").FixValue(context, q)
+
     def run(self, controller, plan: GraspPlan, max_ticks=200):
         """Run a controller to completion; returns (commands, observations)."""
         q_d = controller.reset(plan)
