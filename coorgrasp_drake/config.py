@@ -235,8 +235,8 @@ def _schema_fields(schema) -> dict:
     return {f.name: f.type for f in getattr(schema, "__fields__", ())}
 
 
-def load_typed_yaml(schema, *, filename=None, data=None, child_name=None, defaults=None):
-    """A dataclass from YAML via pydrake, with errors that name the bad key."""
+def read_yaml_mapping(*, filename=None, data=None) -> dict:
+    """The YAML mapping of a file or a string; ConfigError with the line if it is not one."""
     if data is None:
         with open(filename) as stream:
             data = stream.read()
@@ -252,6 +252,12 @@ def load_typed_yaml(schema, *, filename=None, data=None, child_name=None, defaul
     if not isinstance(document, dict):
         raise ConfigError(filename or "yaml data", text, "give a YAML mapping, e.g. "
                           "'{station: {plant: {time_step: 0.002}}}'")
+    return document
+
+
+def load_typed_yaml(schema, *, filename=None, data=None, child_name=None, defaults=None):
+    """A dataclass from YAML via pydrake, with errors that name the bad key."""
+    document = read_yaml_mapping(filename=filename, data=data)
     if child_name is not None:
         if child_name not in document:
             raise ConfigError(child_name, None,

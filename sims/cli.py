@@ -232,6 +232,10 @@ def _add_plan_parser(subparsers) -> None:
                       "(default); single: the shape estimated from one depth camera's view (the "
                       "episode runs on the true object)")
     plan.add_argument("--seed", type=int, default=0, help="planner seed (default 0)")
+    plan.add_argument("--planner-config", type=pathlib.Path, help="YAML file of PlannerConfig "
+                      "fields (sims/planner/config.py), e.g. max_attempts: 4000")
+    plan.add_argument("--planner-text", default="{}", help="YAML overrides of the planner's "
+                      "settings, after --planner-config, e.g. '{give_up_after: 2000}'")
     where = plan.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, help="local worker processes (default: one per "
                        "usable core)")
@@ -244,10 +248,13 @@ def plan(args) -> int:
     # Imported here: only `plan` needs the planner (sims/planner).
     from coorgrasp_drake.sims.bench.runner import usable_cpus
     from coorgrasp_drake.sims.planner import plan_object_set
+    from coorgrasp_drake.sims.planner.config import load_planner_config
 
+    config = load_planner_config(filename=args.planner_config, data=args.planner_text)
     try:
         run = plan_object_set(args.hand, args.objects, args.per_object, args.out, view=args.view,
-                              seed=args.seed, workers=args.workers or usable_cpus(),
+                              seed=args.seed, config=config,
+                              workers=args.workers or usable_cpus(),
                               ray_address=args.ray, progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"\ninterrupted: finished objects are in {args.out}; rerun the same command to "

@@ -40,6 +40,7 @@ from coorgrasp_drake.sims.planner import (
     target_from_spec,
 )
 from coorgrasp_drake.sims.planner.arm import arm_joints, palm_pose
+from coorgrasp_drake.sims.planner.config import load_planner_config
 from coorgrasp_drake.sims.planner.hand_profile import make_profile
 from coorgrasp_drake.sims.planner.plan_files import planned_json
 from coorgrasp_drake.sims.planner.poses import box_least_squares
@@ -321,6 +322,28 @@ def test_cli_plan_writes_a_runnable_folder(tmp_path, capsys):
     (path,) = tmp_path.glob("*.json")
     assert load_planned(path).meta["object_id"] == "primitives/007/1.0/0"
     assert json.loads((tmp_path / "progress" / "run.json").read_text())["hand"] == "builtin"
+
+
+def test_cli_plan_takes_planner_settings_and_names_a_bad_one(tmp_path, capsys):
+    settings = tmp_path / "planner.yaml"
+    settings.write_text("max_attempts: 3\ngive_up_after: 2\n")
+    code = main(["plan", "--hand", "builtin", "--objects", "primitives:7-7", "--out",
+                 str(tmp_path / "plans"), "--workers", "1", "--no-progress",
+                 "--planner-config", str(settings), "--planner-text", "{give_up_after: 1}"])
+    assert code == 0
+    run = json.loads((tmp_path / "plans" / "progress" / "run.json").read_text())
+    assert run["planner"]["max_attempts"] == 3 and run["planner"]["give_up_after"] == 1
+    (progress,) = (tmp_path / "plans" / "progress").glob("primitives*.json")
+    assert json.loads(progress.read_text())["attempts"] <= 1  # the text's budget ruled
+    capsys.readouterr()
+    code = main(["plan", "--hand", "builtin", "--objects", "primitives:7-7", "--out",
+                 str(tmp_path / "bad"), "--planner-text", "{max_attempt: 9}"])
+    assert code == 2
+    error = capsys.readouterr().err
+    assert "max_attempt" in error and "valid keys here" in error
+    with pytest.raises(ConfigError, match="'refine' = 1 is invalid: must be true or false"):
+        load_planner_config(data="{refine: 1}")
+    assert load_planner_config(data="{friction: 1}").friction == 1.0  # an int is a number
 
 
 def test_a_planned_grasp_lifts_a_box_open_loop():

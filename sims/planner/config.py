@@ -13,10 +13,11 @@ import hashlib
 import json
 import math
 
-from coorgrasp_drake.config import PathConfig
+from coorgrasp_drake.config import PathConfig, check_yaml_keys, read_yaml_mapping
 from coorgrasp_drake.exceptions import ConfigError
 
 VIEWS = ("full", "single")
+_KIND_NAMES = {bool: "true or false", int: "an integer", float: "a number"}
 
 
 @dc.dataclass(frozen=True)
@@ -95,3 +96,24 @@ class PlannerConfig:
         """16 hex digits over every setting: a resumed run must use the same ones."""
         text = json.dumps(dc.asdict(self), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def load_planner_config(*, filename=None, data=None) -> PlannerConfig:
+    """PlannerConfig from YAML mappings of its fields, over the defaults: the file's, then
+    the string's (`data`, e.g. `{max_attempts: 4000, give_up_after: 2000}` for a hand
+    whose attempts rarely succeed). Unknown keys and bad values raise ConfigError naming
+    the field.
+    """
+    document = {}
+    if filename is not None:
+        document.update(read_yaml_mapping(filename=filename))
+    if data is not None:
+        document.update(read_yaml_mapping(data=data))
+    check_yaml_keys(PlannerConfig, document)
+    types = {f.name: type(f.default) for f in dc.fields(PlannerConfig)}
+    for name, value in document.items():
+        kind = types[name]
+        numeric = kind is float and isinstance(value, int)
+        if isinstance(value, bool) != (kind is bool) or not (isinstance(value, kind) or numeric):
+            raise ConfigError(name, value, f"must be {_KIND_NAMES[kind]}")
+    return PlannerConfig(**{name: types[name](value) for name, value in document.items()})
