@@ -13,7 +13,7 @@ Sets (`parse_object_set` reads a selector; `SYNTAX` lists the forms):
 
 - ``primitives``: boxes, cylinders, spheres, capsules and ellipsoids with a
   largest extent of 5-15 cm, drawn from a NumPy Generator seeded by
-  (PRIMITIVES_SEED, index): ``primitives:N`` is indices 0..N-1,
+  (`primitives.PRIMITIVES_SEED`, index): ``primitives:N`` is indices 0..N-1,
   ``primitives:A-B`` or ``primitives:3,7,10-12`` name indices.
 - ``random_urdfs``: pybullet's 1000 generated objects (the extra `objects`;
   `coorgrasp_drake.models.random_urdfs`), shipped as convex pieces, at the
@@ -30,7 +30,7 @@ Sets (`parse_object_set` reads a selector; `SYNTAX` lists the forms):
 
 Mass path: mesh objects are written as the dgn_subset's are (``KEY/urdf/meshes``
 + ``KEY/info/simplified.json``) with a simplified.json whose unit volume is the
-sum of the convex pieces' volumes (`write_piece_folder`). `load_object` then
+sum of the convex pieces' volumes (`piece_folders.write_piece_folder`). `load_object` then
 gives exactly the requested mass in both engines (Drake's body, and MuJoCo's
 density rho = mass / V_pieces), with the inertia of the pieces at uniform
 density; nothing of the URDFs' placeholder inertia or friction is read.
@@ -38,7 +38,7 @@ density; nothing of the URDFs' placeholder inertia or friction is read.
 Stable poses: mesh objects use trimesh's `compute_stable_poses` (quasi-static
 drop probabilities) on the convex hull of the pieces with the pieces' centre of
 mass (networkx, a dependency, is its graph library); primitives use the same
-quasi-static rule in closed form (`primitive_stable_rotations`), since a
+quasi-static rule in closed form (`stable_poses.primitive_stable_rotations`), since a
 tessellated curved primitive would give one spurious pose per facet. Pose
 index k is the k-th most probable; `seeded_pose` draws one by its probability.
 X_WO puts the centre of mass above the world origin and the lowest point on
@@ -62,7 +62,6 @@ import zlib
 
 import numpy as np
 import trimesh
-from scipy.spatial.transform import Rotation
 
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.models import random_urdfs
@@ -74,21 +73,29 @@ from coorgrasp_drake.models.convex_decomposition import (
     convex_hull_piece,
 )
 from coorgrasp_drake.models.objects import DEFAULT_MASS, ObjectModel, load_object
-from coorgrasp_drake.plan_io import PRIMITIVES, ObjectDescription
+from coorgrasp_drake.models.piece_folders import (
+    CACHE_FORMAT,
+    folder_info,
+    obj_bytes,
+    read_mesh,
+    write_piece_folder,
+)
+from coorgrasp_drake.models.primitives import (
+    PRIMITIVE_SET,
+    primitive_description,
+    primitive_surface,
+)
+from coorgrasp_drake.models.stable_poses import stable_rotations, table_pose
+from coorgrasp_drake.plan_io import ObjectDescription
 
-PRIMITIVE_SET, RANDOM_URDFS_SET, MESH_SET, MESH_HULL_SET, DGN_SET = (
-    "primitives", "random_urdfs", "meshes", "meshes_hull", "dgn_subset")
+RANDOM_URDFS_SET, MESH_SET, MESH_HULL_SET, DGN_SET = (
+    "random_urdfs", "meshes", "meshes_hull", "dgn_subset")
 SETS = (PRIMITIVE_SET, RANDOM_URDFS_SET, MESH_SET, MESH_HULL_SET, DGN_SET)
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
 SYNTAX = ("write primitives:N (indices 0..N-1), primitives:A-B or primitives:3,7,10-12; "
           "random_urdfs:0-299 or random_urdfs:3,7,10-12 (ids 0-999); meshes:DIR or "
           "meshes_hull:DIR (a folder of OBJ/STL/PLY files: CoACD pieces or convex hulls); "
           "or dgn_subset")
-PRIMITIVES_SEED = 11  # the primitives set is a fixed function of (PRIMITIVES_SEED, index)
-EXTENT_RANGE = (0.05, 0.15)  # m, largest extent of a primitive
-MIN_THICKNESS = 0.015  # m, smallest full dimension of a primitive
-CACHE_FORMAT = "object-sets/2"  # part of every cache key: bump when the written files change
-NOMINAL_DENSITY = 1000.0  # kg/m^3, only to write a simplified.json (the mass is the scene's)
 _NUMBERED = re.compile(r"\d+")
 
 
@@ -309,217 +316,7 @@ def _mesh_specs(kind: str, selection: str, where: str) -> list[ObjectSpec]:
     return [ObjectSpec(f"{kind}:{folder}", p.name) for p in files]
 
 
-# -- primitives -------------------------------------------------------------------------
-def _log_uniform(u: float, low: float, high: float) -> float:
-    return low * (high / low) ** u
-
-
-def primitive_description(index: int) -> ObjectDescription:
-    """Primitive `index` of the primitives set (sizes in m, at scale 1).
-
-    The shape is uniform over PRIMITIVES and the largest extent uniform in
-    EXTENT_RANGE (rounded to 0.1 mm); aspect ratios are log-uniform in
-    tabletop ranges (boxes from cubes to 3:1 plates and bars, cylinders from
-    pucks to bottles, capsules 1.5-4 times as long as wide, ellipsoids with
-    axis ratios 0.4-1); no full dimension is below MIN_THICKNESS. Only
-    `Generator.random` is drawn, whose stream NumPy keeps stable.
-    """
-    if isinstance(index, bool) or not isinstance(index, int | np.integer) or index < 0:
-        raise InvalidInput(f"primitive index must be an integer >= 0, got {index!r}")
-    u = np.random.default_rng([PRIMITIVES_SEED, int(index)]).random(4)
-    shape = PRIMITIVES[min(int(u[0] * len(PRIMITIVES)), len(PRIMITIVES) - 1)]
-    low, high = EXTENT_RANGE
-    L = round(low + (high - low) * u[1], 4)
-    size = tuple(float(x) for x in _primitive_size(shape, float(L), float(u[2]), float(u[3])))
-    return ObjectDescription(shape, size, name=f"{PRIMITIVE_SET}/{int(index):03d}")
-
-
-def _primitive_size(shape: str, L: float, u: float, v: float) -> tuple[float, ...]:
-    """`ObjectDescription.size` of `shape` with largest extent L (m) from two uniforms."""
-    thin = MIN_THICKNESS
-    if shape == "box":
-        middle = max(thin, L * _log_uniform(u, 0.35, 1.0))
-        return (L, round(middle, 4), round(max(thin, middle * _log_uniform(v, 0.3, 1.0)), 4))
-    if shape == "cylinder":  # height / diameter from a puck (0.25) to a bottle (3)
-        aspect = _log_uniform(u, 0.25, 3.0)
-        diameter, height = (L, max(thin, L * aspect)) if aspect < 1 else (max(thin, L / aspect), L)
-        return (round(diameter / 2, 4), round(height, 4))
-    if shape == "sphere":
-        return (round(L / 2, 4),)
-    if shape == "capsule":  # total length L = length + 2 r
-        radius = round(max(thin, L / _log_uniform(u, 1.5, 4.0)) / 2, 4)
-        return (radius, round(L - 2 * radius, 4))
-    a = L / 2  # ellipsoid semi-axes a >= b >= c
-    b = max(thin / 2, a * _log_uniform(u, 0.4, 1.0))
-    return (round(a, 4), round(b, 4), round(max(thin / 2, b * _log_uniform(v, 0.4, 1.0)), 4))
-
-
-def primitive_extent(description: ObjectDescription) -> float:
-    """Largest extent of a primitive, m (box side, cylinder/capsule length or diameter, ...)."""
-    s = description.size
-    return {"box": lambda: max(s), "sphere": lambda: 2 * s[0], "ellipsoid": lambda: 2 * max(s),
-            "cylinder": lambda: max(2 * s[0], s[1]),
-            "capsule": lambda: 2 * s[0] + s[1]}[description.shape]()
-
-
-def primitive_surface(description: ObjectDescription) -> trimesh.Trimesh:
-    """A tessellation of a primitive in its frame O (sizes as given, m)."""
-    s = description.size
-    if description.shape == "box":
-        return trimesh.creation.box(extents=s)
-    if description.shape == "cylinder":
-        return trimesh.creation.cylinder(radius=s[0], height=s[1], sections=64)
-    if description.shape == "capsule":
-        return trimesh.creation.capsule(height=s[1], radius=s[0], count=[32, 32])
-    sphere = trimesh.creation.icosphere(subdivisions=3)
-    radii = (s[0],) * 3 if description.shape == "sphere" else s
-    return trimesh.Trimesh(sphere.vertices * np.asarray(radii), sphere.faces)
-
-
-# -- stable poses -----------------------------------------------------------------------
-_RX90 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # body y up
-_RY_90 = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])  # body x up
-_UP = (_RY_90, _RX90, np.eye(3))  # R_WO that turns body axis k to world +z
-
-
-def _rectangle_solid_angle(a: float, b: float, c: float) -> float:
-    """Solid angle of a 2a x 2b rectangle seen from distance c above its centre, sr."""
-    return 4.0 * math.atan(a * b / (c * math.sqrt(a * a + b * b + c * c)))
-
-
-def primitive_stable_rotations(description: ObjectDescription
-                               ) -> tuple[np.ndarray, np.ndarray]:
-    """Stable R_WO (k, 3, 3) of a primitive and their probabilities (k,), most probable first.
-
-    The quasi-static rule of trimesh's compute_stable_poses in closed form: a
-    drop lands on a face with the probability of its solid angle seen from
-    the centre of mass. A box rests on any of its 6 faces; a cylinder on an
-    end or its side; a capsule on its side; an ellipsoid on its shortest axis
-    (the other axes are not stable); a sphere anyhow (one pose).
-    """
-    s, shape = description.size, description.shape
-    if shape == "sphere":
-        rotations, probabilities = [np.eye(3)], [1.0]
-    elif shape == "capsule":
-        rotations, probabilities = [_RX90], [1.0]
-    elif shape == "ellipsoid":
-        rotations, probabilities = [_UP[int(np.argmin(s))]], [1.0]
-    elif shape == "cylinder":
-        r, half = s[0], 0.5 * s[1]
-        stand = 1.0 - half / math.hypot(half, r)  # both end caps
-        rotations, probabilities = [np.eye(3), _RX90], [stand, 1.0 - stand]
-    else:
-        half = 0.5 * np.asarray(s)
-        rotations, probabilities = [], []
-        for k in range(3):  # faces normal to body axis k, both signs
-            i, j = [m for m in range(3) if m != k]
-            p = _rectangle_solid_angle(half[i], half[j], half[k]) / (4.0 * math.pi)
-            rotations += [_UP[k], _UP[k] @ np.diag(_flip(k))]
-            probabilities += [p, p]
-    return _sorted(np.array(rotations), np.array(probabilities))
-
-
-def _flip(k: int) -> list[float]:
-    """A proper rotation (diagonal) that reverses body axis k."""
-    d = [1.0, 1.0, 1.0]
-    d[k], d[(k + 1) % 3] = -1.0, -1.0
-    return d
-
-
-def _sorted(rotations: np.ndarray, probabilities: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray]:
-    order = np.argsort(-probabilities, kind="stable")
-    return rotations[order], probabilities[order]
-
-
-def mesh_stable_rotations(model: ObjectModel) -> tuple[np.ndarray, np.ndarray]:
-    """trimesh's stable R_WO (k, 3, 3) of a mesh object, their probabilities (k,), most first.
-
-    On the convex hull of the pieces (at the model's scale) with the pieces'
-    centre of mass; sigma 0 (deterministic).
-
-    Raises:
-        InvalidInput: networkx (trimesh's graph library) is missing.
-    """
-    vertices = np.vstack([p.vertices_O for p in model.pieces])
-    hull = trimesh.convex.convex_hull(vertices)
-    try:
-        transforms, probabilities = trimesh.poses.compute_stable_poses(
-            hull, center_mass=model.p_OCm)
-    except ModuleNotFoundError as error:
-        raise InvalidInput(f"stable poses of mesh objects need trimesh's {error.name}: "
-                           'pip install "coorgrasp-drake[objects]"') from None
-    rotations = np.array([Rotation.from_matrix(T[:3, :3]).as_matrix() for T in transforms])
-    return _sorted(rotations, np.asarray(probabilities, dtype=float))
-
-
-def stable_rotations(model: ObjectModel, description: ObjectDescription
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Stable R_WO and their probabilities of an object (primitive or mesh), most probable first."""
-    if description.shape == "mesh":
-        return mesh_stable_rotations(model)
-    return primitive_stable_rotations(description)
-
-
-def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
-    """The unit quaternion [qw qx qy qz] of a rotation matrix, with qw >= 0."""
-    x, y, z, w = Rotation.from_matrix(R).as_quat()
-    q = np.array([w, x, y, z])
-    return q if q[0] >= 0 else -q
-
-
-def table_pose(model: ObjectModel, R_WO: np.ndarray) -> np.ndarray:
-    """X_WO [x y z qw qx qy qz] (m) at orientation R_WO: Cm above the origin, resting on z = 0.
-
-    The rotation is that of the returned quaternion, so the lowest point is
-    at z = 0 to rounding for the pose as stored.
-    """
-    q = quaternion_wxyz(R_WO)
-    R = Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix()
-    p_WCm = R @ model.p_OCm
-    return np.r_[-p_WCm[0], -p_WCm[1], model.bottom_offset(R), q]
-
-
-# -- cached piece folders ---------------------------------------------------------------
-def obj_bytes(vertices, faces) -> bytes:
-    """A minimal OBJ (v and f lines; floats written to round-trip exactly)."""
-    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(vertices, float).tolist()]
-    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(faces, int).tolist()]
-    return ("\n".join(lines) + "\n").encode()
-
-
-def write_piece_folder(folder: pathlib.Path, pieces, surface: trimesh.Trimesh,
-                       pieces_from: str, source: str) -> pathlib.Path:
-    """Writes a dgn_subset-style object folder once; returns its mesh_dir (folder/urdf/meshes).
-
-    `folder/urdf/meshes/convex_piece_NNN.obj` are the convex hulls of `pieces`,
-    `folder/surface.obj` the true surface, and `folder/info/simplified.json`
-    (written last: a folder with it is complete) holds a mass, density and
-    scale 1 whose unit volume m / (rho s^3) is the sum of the hulls' volumes,
-    so `load_object` gives exactly the requested mass (see the module docstring).
-    """
-    mesh_dir = folder / "urdf" / "meshes"
-    info = folder / "info" / "simplified.json"
-    if info.is_file():
-        return mesh_dir
-    hulls = [trimesh.convex.convex_hull(np.asarray(p.vertices)) for p in pieces]
-    for k, hull in enumerate(hulls):
-        write_atomic(mesh_dir / f"convex_piece_{k:03d}.obj", obj_bytes(hull.vertices, hull.faces))
-    write_atomic(folder / "surface.obj", obj_bytes(surface.vertices, surface.faces))
-    volume = float(sum(h.volume for h in hulls))
-    write_atomic(info, json.dumps({
-        "mass": NOMINAL_DENSITY * volume, "density": NOMINAL_DENSITY, "scale": 1.0,
-        "pieces_from": pieces_from, "source": source, "format": CACHE_FORMAT,
-        "note": "written by coorgrasp_drake.models.object_sets: mass / density is the volume "
-                "of the convex pieces at unit scale, so the scene's object mass is exact"},
-        indent=1).encode())
-    return mesh_dir
-
-
-def _folder_info(mesh_dir: pathlib.Path) -> dict:
-    return json.loads((mesh_dir.parent.parent / "info" / "simplified.json").read_text())
-
-
+# -- cached piece folders (piece_folders writes them) -----------------------------------
 def _random_urdf_geometry(spec: ObjectSpec) -> tuple[str, pathlib.Path, str]:
     """(mesh_dir, surface path, pieces_from) of a random_urdfs object, written on first use."""
     path = random_urdfs.obj_path(spec.index)
@@ -531,24 +328,7 @@ def _random_urdf_geometry(spec: ObjectSpec) -> tuple[str, pathlib.Path, str]:
         write_piece_folder(folder, shipped.pieces, shipped.surface(),
                            "random_urdfs (the shipped convex pieces)", str(path))
     mesh_dir = folder / "urdf" / "meshes"
-    return str(mesh_dir), folder / "surface.obj", _folder_info(mesh_dir)["pieces_from"]
-
-
-def read_mesh(path: pathlib.Path) -> trimesh.Trimesh:
-    """A mesh file as one trimesh (vertices merged), checked to hold finite faces.
-
-    Raises:
-        InvalidInput: unreadable, empty, or non-finite vertices; the message names the file.
-    """
-    try:
-        mesh = trimesh.load(str(path), force="mesh")
-    except Exception as error:  # trimesh raises many types on malformed files
-        raise InvalidInput(f"mesh {str(path)!r} cannot be read: {error}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise InvalidInput(f"mesh {str(path)!r} holds no triangles")
-    if not np.all(np.isfinite(mesh.vertices)):
-        raise InvalidInput(f"mesh {str(path)!r} has non-finite vertices (NaN or inf)")
-    return mesh
+    return str(mesh_dir), folder / "surface.obj", folder_info(mesh_dir)["pieces_from"]
 
 
 def _collision_pieces(mesh: trimesh.Trimesh, hull_only: bool, settings: CoacdSettings,
@@ -583,7 +363,7 @@ def _mesh_geometry(spec: ObjectSpec, settings: CoacdSettings
         pieces, pieces_from = _collision_pieces(mesh, hull_only, settings, f"mesh {str(path)!r}")
         write_piece_folder(folder, pieces, mesh, pieces_from, str(path))
     mesh_dir = folder / "urdf" / "meshes"
-    pieces_from = _folder_info(mesh_dir)["pieces_from"]
+    pieces_from = folder_info(mesh_dir)["pieces_from"]
     if "not closed" in pieces_from:
         warnings.warn(f"mesh {str(path)!r} is not a closed surface: its convex hull is its one "
                       "collision piece (the surface mesh is the file's); close it for CoACD",

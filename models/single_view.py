@@ -12,7 +12,7 @@
    with the view and the table points the camera could not see, under one
    convex hull, minus the space the camera saw empty, cut into convex pieces);
 4. the estimate's convex pieces are written to the user cache the way the
-   object sets write mesh objects (`object_sets.write_piece_folder`), in the
+   object sets write mesh objects (`piece_folders.write_piece_folder`), in the
    object frame O at unit scale, so that
 
        description, view = single_view_object(resolved, seed)
@@ -57,6 +57,7 @@ from scipy.spatial.transform import Rotation
 
 from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
 from coorgrasp_drake.models.cache import cache_dir, digest
+from coorgrasp_drake.models.convex_solids import ShapeQuality, shape_quality
 from coorgrasp_drake.models.depth_camera import (
     DepthCameraConfig,
     DepthCloud,
@@ -68,16 +69,14 @@ from coorgrasp_drake.models.object_sets import (
     parse_indices,
     parse_object_set,
     resolve_object,
-    write_piece_folder,
 )
 from coorgrasp_drake.models.objects import ObjectModel, load_object
+from coorgrasp_drake.models.piece_folders import write_piece_folder
 from coorgrasp_drake.models.shape_estimate import (
     METHODS,
     EstimatedShape,
     EstimateSettings,
-    ShapeQuality,
     estimate_shape,
-    shape_quality,
 )
 from coorgrasp_drake.plan_io import ObjectDescription
 

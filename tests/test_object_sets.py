@@ -24,18 +24,20 @@ from coorgrasp_drake.models import add_object_to_mjspec, convex_decomposition, o
 from coorgrasp_drake.models import random_urdfs as ru
 from coorgrasp_drake.models.convex_decomposition import coacd_available
 from coorgrasp_drake.models.object_sets import (
-    EXTENT_RANGE,
-    MIN_THICKNESS,
     ObjectSpec,
     parse_object_id,
     parse_object_set,
-    primitive_description,
-    primitive_extent,
-    primitive_stable_rotations,
-    primitive_surface,
     resolve_object,
     seeded_pose,
 )
+from coorgrasp_drake.models.primitives import (
+    EXTENT_RANGE,
+    MIN_THICKNESS,
+    primitive_description,
+    primitive_extent,
+    primitive_surface,
+)
+from coorgrasp_drake.models.stable_poses import primitive_stable_rotations
 from coorgrasp_drake.plan_io import PRIMITIVES
 
 needs_coacd = pytest.mark.skipif(

@@ -18,6 +18,13 @@ from object_data import needs_random_urdfs
 from scipy.spatial.transform import Rotation
 
 from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.models.convex_solids import (
+    column_intervals,
+    hull_planes,
+    shape_quality,
+    solid_volumes,
+    union_length,
+)
 from coorgrasp_drake.models.depth_camera import (
     DepthCameraConfig,
     camera_distance_elevation,
@@ -29,17 +36,10 @@ from coorgrasp_drake.models.depth_camera import (
     project,
     sample_camera,
 )
-from coorgrasp_drake.models.object_sets import primitive_description, resolve_object
+from coorgrasp_drake.models.object_sets import resolve_object
 from coorgrasp_drake.models.objects import load_object
-from coorgrasp_drake.models.shape_estimate import (
-    EstimateSettings,
-    column_intervals,
-    estimate_shape,
-    hull_planes,
-    shape_quality,
-    solid_volumes,
-    union_length,
-)
+from coorgrasp_drake.models.primitives import primitive_description
+from coorgrasp_drake.models.shape_estimate import EstimateSettings, estimate_shape
 from coorgrasp_drake.models.single_view import (
     VIEW_JSON,
     main,
