@@ -331,6 +331,24 @@ def _random_urdf_geometry(spec: ObjectSpec) -> tuple[str, pathlib.Path, str]:
     return str(mesh_dir), folder / "surface.obj", folder_info(mesh_dir)["pieces_from"]
 
 
+def cached_mesh_dir(name: str) -> str | None:
+    """The mesh_dir of a random_urdfs object named by its id (``random_urdfs/007/0.015/0``,
+    as plans name it) or ``random_urdfs/007`` in this machine's cache, written if missing;
+    None for any other name (a mesh file's folder is not part of its id).
+
+    What `load_object` falls back on when a plan's mesh_dir is gone: the plan was
+    made on another machine or the cache was cleared.
+    """
+    parts = name.split("/")
+    if parts[0] != RANDOM_URDFS_SET or len(parts) not in (2, 4):
+        return None
+    try:  # the folder depends on the set and the index only
+        spec = parse_object_id(f"{parts[0]}/{parts[1]}/1.0/0")
+    except InvalidInput:
+        return None
+    return _random_urdf_geometry(spec)[0]
+
+
 def _collision_pieces(mesh: trimesh.Trimesh, hull_only: bool, settings: CoacdSettings,
                       where: str) -> tuple[list[trimesh.Trimesh], str]:
     """Convex pieces of a mesh and how they were made (see the module docstring)."""

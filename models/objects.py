@@ -275,7 +275,8 @@ def load_object(description: ObjectDescription, scale: float = 1.0,
 
     Primitive sizes are multiplied by `scale`; mesh pieces are loaded from
     `description.mesh_dir` (convex_piece_*.obj at unit scale) with their mass
-    from ``mesh_dir/../../info/simplified.json`` (see the module docstring).
+    from ``mesh_dir/../../info/simplified.json`` (see the module docstring). A
+    random_urdfs object whose folder is gone is written anew into the user cache.
 
     Raises:
         InvalidInput: bad scale or mass, a missing folder, no convex pieces, a
@@ -333,9 +334,20 @@ def unit_volume(info_path) -> float:
     return values["mass"] / (values["density"] * values["scale"] ** 3)
 
 
+def _mesh_dir(description: ObjectDescription) -> str:
+    """The description's mesh folder, or, when it is gone and the name is an object-set
+    id that can be rebuilt (random_urdfs), that object's folder in this machine's cache."""
+    if pathlib.Path(description.mesh_dir).expanduser().is_dir():
+        return description.mesh_dir
+    from coorgrasp_drake.models.object_sets import cached_mesh_dir  # it imports this module
+
+    return cached_mesh_dir(description.name) or description.mesh_dir
+
+
 def _load_mesh_object(description: ObjectDescription, scale: float, mass: float
                       ) -> ObjectModel:
-    paths, info = mesh_object_files(description.mesh_dir)
+    mesh_dir = _mesh_dir(description)
+    paths, info = mesh_object_files(mesh_dir)
     rho = mass / (unit_volume(info) * scale ** 3)
     pieces, hulls = [], []
     for path in paths:
@@ -352,10 +364,10 @@ def _load_mesh_object(description: ObjectDescription, scale: float, mass: float
         pieces.append(ObjectPiece(path.stem, "convex", mesh_path=str(path), scale=scale,
                                   vertices_O=hull.vertices))
     p_OCm, I_Cm_O = _combined_inertia(hulls, mass)
-    name = description.name or pathlib.Path(description.mesh_dir).resolve().parent.parent.name
+    name = description.name or pathlib.Path(mesh_dir).resolve().parent.parent.name
     return ObjectModel(name=name, pieces=tuple(pieces), density=rho, p_OCm=p_OCm,
                        I_Cm_O=I_Cm_O, mass=mass, scale=scale,
-                       source=str(pathlib.Path(description.mesh_dir).resolve()))
+                       source=str(pathlib.Path(mesh_dir).resolve()))
 
 
 def _combined_inertia(hulls, mass: float) -> tuple[np.ndarray, np.ndarray]:

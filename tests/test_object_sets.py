@@ -7,6 +7,7 @@ missing. Every test writes into its own cache folder (COORGRASP_CACHE_DIR).
 
 from __future__ import annotations
 
+import dataclasses as dc
 import pathlib
 import re
 import textwrap
@@ -30,6 +31,7 @@ from coorgrasp_drake.models.object_sets import (
     resolve_object,
     seeded_pose,
 )
+from coorgrasp_drake.models.objects import load_object
 from coorgrasp_drake.models.primitives import (
     EXTENT_RANGE,
     MIN_THICKNESS,
@@ -306,6 +308,25 @@ def test_random_urdfs_object_0_is_its_shipped_pieces():
     np.testing.assert_allclose(np.sort(body.inertia), moments, rtol=1e-5)
     vertices = np.vstack([p.vertices_O for p in model.pieces])
     _assert_rests_on_table(obj, vertices)
+
+
+@needs_random_urdfs
+def test_a_plan_from_another_machine_rebuilds_its_random_urdfs_folder(tmp_path, monkeypatch):
+    """A plan's mesh_dir is an absolute cache path: on another machine (or after the cache
+    was cleared) load_object writes the object anew from its id and loads the same body."""
+    obj = resolve_object("random_urdfs/002/0.015/0")
+    here = obj.load()
+    monkeypatch.setenv("COORGRASP_CACHE_DIR", str(tmp_path / "other_machine"))
+    moved = dc.replace(obj.description, mesh_dir="/nowhere/random_urdfs/002/urdf/meshes")
+    for name in (obj.spec.id, obj.description.name):  # plans name it by its id
+        there = load_object(dc.replace(moved, name=name), obj.scale)
+        assert there.source.startswith(str(tmp_path / "other_machine"))
+        assert [len(p.vertices_O) for p in there.pieces] == [len(p.vertices_O)
+                                                             for p in here.pieces]
+        np.testing.assert_allclose(there.I_Cm_O, here.I_Cm_O, rtol=1e-12)
+        assert there.mass == here.mass
+    with pytest.raises(InvalidInput, match="is not a folder"):  # a name that is not an id
+        load_object(dc.replace(moved, name="my_object"), obj.scale)
 
 
 @needs_random_urdfs
