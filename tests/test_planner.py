@@ -334,8 +334,10 @@ def test_cli_plan_takes_planner_settings_and_names_a_bad_one(tmp_path, capsys):
     run = json.loads((tmp_path / "plans" / "progress" / "run.json").read_text())
     assert run["planner"]["max_attempts"] == 3 and run["planner"]["give_up_after"] == 1
     (progress,) = (tmp_path / "plans" / "progress").glob("primitives*.json")
-    assert json.loads(progress.read_text())["attempts"] <= 1  # the text's budget ruled
-    capsys.readouterr()
+    assert json.loads(progress.read_text())["attempts"] == 1  # the text's budget ruled
+    out = capsys.readouterr().out
+    assert "1 objects gave up after 1 attempts" in out  # and the summary says what to raise
+    assert "--planner-text '{give_up_after: 10, max_attempts: 20}'" in out
     code = main(["plan", "--hand", "builtin", "--objects", "primitives:7-7", "--out",
                  str(tmp_path / "bad"), "--planner-text", "{max_attempt: 9}"])
     assert code == 2

@@ -191,6 +191,13 @@ class PlanRun:
             "  rejections: " + (", ".join(f"{k} {v}" for k, v in s["rejections"].items())
                                 or "none"),
         ]
+        gave_up = sum(1 for r in self.objects.values() if r.stopped == "gave_up")
+        if gave_up and gave_up >= 0.25 * len(self.objects):
+            budget = self.request.config.give_up_after
+            lines.append(f"  {gave_up} objects gave up after {budget} attempts without a grasp; "
+                         "a larger budget finds grasps on some of them: --planner-text "
+                         "'{give_up_after: "
+                         f"{10 * budget}, max_attempts: {20 * budget}}}' and a new --out")
         if self.out is not None:
             lines.append(f"  plans: {self.out} (coorgrasp bench --grasps {self.out})")
         return "\n".join(lines)
