@@ -42,6 +42,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.plant import CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import RigidBody, RotationalInertia, SpatialInertia
+from scipy.spatial import ConvexHull
 
 from coorgrasp_drake.exceptions import ConfigError, InvalidInput
 from coorgrasp_drake.models.objects import ObjectModel, ObjectPiece
@@ -56,6 +57,9 @@ MJ_COLLISION_GROUP = 3
 MJ_CONDIM = 4
 IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 IDENTITY_POSE.setflags(write=False)
+
+
+PIECE_MODULI = ("uniform", "hull_thickness")
 
 
 @dc.dataclass
@@ -80,6 +84,14 @@ class ObjectContact:
             geometries combine in series (object on table: half of it).
         table_compliant: give the table a compliant half-space (modulus E,
             slab TABLE_SLAB_THICKNESS) instead of a rigid one.
+        piece_modulus: 'uniform' (every convex piece gets E) or 'hull_thickness'
+            (each piece E t_piece / t_hull, t = 3 V / A; `piece_moduli`). Drake's
+            pressure field of a compliant convex rises from 0 at its surface to E
+            at its deepest point, so a piece's stiffness per depth is about E / t:
+            under 'uniform' the small pieces of a decomposition are many times
+            stiffer than the object, and an object resting on them can launch
+            itself off the table (random_urdfs 037, 53 pieces: thrown 0.3 m up
+            at 5 ms). A one-piece object is the same under both.
     """
 
     hydroelastic_modulus: float = 3.0e7
@@ -88,9 +100,13 @@ class ObjectContact:
     resolution_hint: float = 0.0
     point_stiffness: float = 2.0e4
     table_compliant: bool = False
+    piece_modulus: str = "uniform"
 
     def validate(self) -> "ObjectContact":
         """Returns self, or raises ConfigError naming the bad field."""
+        if self.piece_modulus not in PIECE_MODULI:
+            raise ConfigError("station.object_contact.piece_modulus", self.piece_modulus,
+                              f"choose one of {', '.join(PIECE_MODULI)}")
         for field, low in (("hydroelastic_modulus", 0.0), ("point_stiffness", 0.0),
                            ("hunt_crossley_dissipation", None), ("relaxation_time", None),
                            ("resolution_hint", None)):
@@ -147,6 +163,21 @@ def resolution_hint(piece: ObjectPiece, contact: ObjectContact) -> float:
     return 1.0  # box and convex: not tessellated, the value is ignored
 
 
+def _thickness(vertices: np.ndarray) -> float:
+    """3 V / A of the convex hull of `vertices` (a sphere's radius, half a slab's), m."""
+    hull = ConvexHull(np.asarray(vertices, float))
+    return 3.0 * hull.volume / hull.area
+
+
+def piece_moduli(obj: ObjectModel, contact: ObjectContact) -> list[float]:
+    """The hydroelastic modulus of each piece of `obj`, Pa (`ObjectContact.piece_modulus`)."""
+    E = contact.hydroelastic_modulus
+    if contact.piece_modulus == "uniform" or len(obj.pieces) < 2:
+        return [E] * len(obj.pieces)
+    t_hull = _thickness(np.vstack([piece.vertices_O for piece in obj.pieces]))
+    return [E * min(1.0, _thickness(piece.vertices_O) / t_hull) for piece in obj.pieces]
+
+
 def spatial_inertia(obj: ObjectModel) -> SpatialInertia:
     """M_OO_O: the object's spatial inertia about O, expressed in O (mass `obj.mass`)."""
     I_Cm = obj.I_Cm_O
@@ -182,14 +213,15 @@ def add_object_to_plant(plant: MultibodyPlant, obj: ObjectModel,
     body = plant.AddRigidBody(name, instance, spatial_inertia(obj))
     if not plant.geometry_source_is_registered():
         return body
-    for piece in obj.pieces:
+    moduli = piece_moduli(obj, contact) if hydroelastic else []
+    for k, piece in enumerate(obj.pieces):
         shape = _drake_shape(piece)
         plant.RegisterVisualGeometry(body, RigidTransform(), shape, f"{piece.name}_visual",
                                      OBJECT_RGBA)
         properties = _proximity(contact, friction)
         if hydroelastic:
-            AddCompliantHydroelasticProperties(resolution_hint(piece, contact),
-                                               contact.hydroelastic_modulus, properties)
+            AddCompliantHydroelasticProperties(resolution_hint(piece, contact), moduli[k],
+                                               properties)
         plant.RegisterCollisionGeometry(body, RigidTransform(), shape,
                                         f"{piece.name}_collision", properties)
     return body

@@ -17,10 +17,18 @@ import numpy as np
 import pytest
 import trimesh
 from object_data import needs_random_urdfs
+from pydrake.all import (
+    AddMultibodyPlant,
+    DiagramBuilder,
+    MultibodyPlantConfig,
+    Quaternion,
+    RigidTransform,
+    Simulator,
+)
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from coorgrasp_drake.exceptions import DecompositionFailed, InvalidInput
+from coorgrasp_drake.exceptions import ConfigError, DecompositionFailed, InvalidInput
 from coorgrasp_drake.models import add_object_to_mjspec, convex_decomposition, object_sets
 from coorgrasp_drake.models import random_urdfs as ru
 from coorgrasp_drake.models.convex_decomposition import coacd_available
@@ -38,6 +46,12 @@ from coorgrasp_drake.models.primitives import (
     primitive_description,
     primitive_extent,
     primitive_surface,
+)
+from coorgrasp_drake.models.scene import (
+    ObjectContact,
+    add_object_to_plant,
+    add_table_to_plant,
+    piece_moduli,
 )
 from coorgrasp_drake.models.stable_poses import primitive_stable_rotations
 from coorgrasp_drake.plan_io import PRIMITIVES
@@ -327,6 +341,53 @@ def test_a_plan_from_another_machine_rebuilds_its_random_urdfs_folder(tmp_path, 
         assert there.mass == here.mass
     with pytest.raises(InvalidInput, match="is not a folder"):  # a name that is not an id
         load_object(dc.replace(moved, name="my_object"), obj.scale)
+
+
+def _rest_on_table(model, X_WO, piece_modulus: str, duration: float = 0.5):
+    """Drake, 5 ms SAP: the object alone, 0.02 mm into the table at the start; returns
+    (largest |omega| rad/s, how far its origin ends from the start m)."""
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(
+        time_step=0.005, discrete_contact_approximation="sap"), builder)
+    contact = ObjectContact(piece_modulus=piece_modulus)
+    body = add_object_to_plant(plant, model, contact)
+    add_table_to_plant(plant, contact)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyContextFromRoot(context)
+    pose = np.array(X_WO, float)
+    pose[2] -= 2e-5
+    X_WO_start = RigidTransform(Quaternion(pose[3:] / np.linalg.norm(pose[3:])), pose[:3])
+    plant.SetFreeBodyPose(plant_context, body, X_WO_start)
+    simulator = Simulator(diagram, context)
+    omega = 0.0
+    for k in range(1, round(duration / 0.005) + 1):
+        simulator.AdvanceTo(0.005 * k)
+        V_WO = body.EvalSpatialVelocityInWorld(plant_context)
+        omega = max(omega, float(np.linalg.norm(V_WO.rotational())))
+    moved = body.EvalPoseInWorld(plant_context).translation() - X_WO_start.translation()
+    return omega, float(np.linalg.norm(moved))
+
+
+@needs_random_urdfs
+def test_hull_thickness_moduli_keep_a_many_piece_object_at_rest_in_drake():
+    """random_urdfs 037 (53 pieces, some 2 mm thin): with every piece at the object's E it
+    launches itself off the table; with E scaled by piece thickness it stays put."""
+    obj = resolve_object("random_urdfs/037/0.015/0")
+    model = obj.load()
+    uniform = piece_moduli(model, ObjectContact())
+    scaled = piece_moduli(model, ObjectContact(piece_modulus="hull_thickness"))
+    assert uniform == [3.0e7] * len(model.pieces)
+    assert max(scaled) <= 3.0e7 and min(scaled) < 0.2 * 3.0e7
+    one_piece = resolve_object("primitives/000/1.0/0").load()  # one piece: unchanged
+    assert piece_moduli(one_piece, ObjectContact(piece_modulus="hull_thickness")) == [3.0e7]
+    omega, moved = _rest_on_table(model, obj.X_WO, "hull_thickness")
+    assert omega < 1.0 and moved < 1e-3
+    omega, moved = _rest_on_table(model, obj.X_WO, "uniform")
+    assert omega > 10.0 and moved > 0.01  # why the option exists
+    with pytest.raises(ConfigError, match="piece_modulus"):
+        ObjectContact(piece_modulus="thick").validate()
 
 
 @needs_random_urdfs
