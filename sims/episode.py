@@ -93,11 +93,24 @@ def run_episode(scenario: GraspScenario, *, grasp: PlannedGrasp | None = None,
         result.status, result.message = DEGRADED, str(error)
     except Exception as error:  # noqa: BLE001 - the batch must keep going; the status says so
         result.status = ERROR
-        result.message = f"{type(error).__name__}: {error}\n{traceback.format_exc(limit=4)}"
+        result.message = f"{type(error).__name__}: {error}{_hint(error)}\n" \
+            f"{traceback.format_exc(limit=4)}"
+        result.ticks = len(result.series.t)  # how far it got
+        result.sim_s = float(engine.sim_time)
     finally:
         engine.finish()
     result.wall_s = time.perf_counter() - start
     return result
+
+
+def _hint(error: Exception) -> str:
+    """What to try for an error the simulation itself raised ('' if none applies)."""
+    if "non-finite value" in str(error):
+        return (" (the simulation diverged: usually a light object knocked free and spinning, "
+                "or one resting on many small convex pieces; try "
+                "--scenario-text '{station: {object_contact: {piece_modulus: hull_thickness}}}' "
+                "or a smaller station.plant.time_step)")
+    return ""
 
 
 def max_ticks(engine: Engine) -> int:

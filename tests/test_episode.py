@@ -78,6 +78,15 @@ def test_runtime_errors_become_an_error_status_not_an_exception(monkeypatch):
     monkeypatch.setattr(episode_module, "evaluate_episode", explode)
     result = run_episode(GraspScenario())
     assert result.status == "error" and "boom" in result.message
+    assert result.ticks == len(result.series.t) > 0 and result.sim_s > 0  # how far it got
+    assert "diverged" not in result.message
+
+    def diverge(*args):
+        raise RuntimeError("SceneGraph encountered a non-finite value (e.g., NaN or infinity)")
+
+    monkeypatch.setattr(episode_module, "evaluate_episode", diverge)
+    result = run_episode(GraspScenario())
+    assert "the simulation diverged" in result.message and "piece_modulus" in result.message
 
 
 def test_tactile_noise_is_seeded_and_metrics_use_the_true_forces():
