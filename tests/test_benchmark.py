@@ -128,6 +128,11 @@ def test_config_hash_follows_the_settings_and_the_plan(plan_dir, tmp_path):
                   edited / f"{name}.json")
     moved = {s.id: s.config_hash for s in enumerate_episodes(config(edited))}
     assert [moved[i] != h for i, h in sorted(base.items())] == [False, True, False]
+    for path in edited.glob("*.json"):  # the planner's meta is provenance, not content
+        data = json.loads(path.read_text())
+        path.write_text(json.dumps({**data, "meta": {"planner": "another budget"}}))
+    provenance = {s.id: s.config_hash for s in enumerate_episodes(config(edited))}
+    assert provenance == moved
 
 
 def test_scenario_text_and_hands_errors_name_the_flag(plan_dir):

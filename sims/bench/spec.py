@@ -150,9 +150,12 @@ def _digest(data) -> str:
 
 
 def plan_fingerprint(plan_json: dict) -> dict:
-    """The plan's content without where its mesh folder lives (moving the data keeps hashes)."""
+    """The plan's content without where its mesh folder lives (moving the data keeps hashes)
+    and without its `meta` (how it was planned: nothing an episode reads, so replanning the
+    same grasp with another attempt budget keeps its finished episodes)."""
     plan = copy.deepcopy(plan_json)
     plan["object"] = {k: v for k, v in plan.get("object", {}).items() if k != "mesh_dir"}
+    plan.pop("meta", None)
     return plan
 
 

@@ -247,7 +247,8 @@ def start_manifest(out: pathlib.Path, config, executor: dict, n_planned: int,
         seeds={"base": config.seed, "episode_seed": "int.from_bytes(sha256(f'{base}:{id}')"
                "[:4], 'little') & 0x7FFFFFFF"},
         settings_hash=settings_digest,
-        config_hash="sha256 of {settings: scenario_settings, plan: plan without mesh_dir}[:16]",
+        config_hash="sha256 of {settings: scenario_settings, "
+                    "plan: plan without mesh_dir and meta}[:16]",
         versions=software_versions(), machine=machine_info())
     manifest["runs"].append(run)
     write_json_atomically(path, manifest)
