@@ -158,3 +158,20 @@ def coacd_pieces(mesh: trimesh.Trimesh, settings: CoacdSettings | None = None,
         raise DecompositionFailed(f"CoACD returned no convex piece with volume for {where}; "
                                   "repair the mesh or use the convex hull (meshes_hull:DIR)")
     return pieces
+
+
+def collision_pieces(mesh: trimesh.Trimesh, hull_only: bool, settings: CoacdSettings,
+                     where: str) -> tuple[list[trimesh.Trimesh], str]:
+    """Convex pieces of a mesh object and, in words, how they were made: its hull when
+    `hull_only`, or when the mesh is not closed (normals fixed first) or is convex;
+    else CoACD's pieces (`coacd_pieces`, `settings`; `where` names the mesh in errors)."""
+    if hull_only:
+        return convex_hull_piece(mesh), "convex hull (meshes_hull)"
+    if not mesh.is_volume:
+        mesh = mesh.copy()
+        trimesh.repair.fix_normals(mesh)
+    if not mesh.is_volume:
+        return convex_hull_piece(mesh), "convex hull (the mesh is not closed)"
+    if mesh.is_convex:
+        return convex_hull_piece(mesh), "convex hull (the mesh is convex)"
+    return coacd_pieces(mesh, settings, where), f"coacd {json.dumps(settings.arguments())}"

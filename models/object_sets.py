@@ -61,16 +61,14 @@ import warnings
 import zlib
 
 import numpy as np
-import trimesh
 
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.models import random_urdfs
 from coorgrasp_drake.models.cache import cache_dir, digest, write_atomic
 from coorgrasp_drake.models.convex_decomposition import (
     CoacdSettings,
-    coacd_pieces,
     coacd_version,
-    convex_hull_piece,
+    collision_pieces,
 )
 from coorgrasp_drake.models.objects import DEFAULT_MASS, ObjectModel, load_object
 from coorgrasp_drake.models.piece_folders import (
@@ -349,21 +347,6 @@ def cached_mesh_dir(name: str) -> str | None:
     return _random_urdf_geometry(spec)[0]
 
 
-def _collision_pieces(mesh: trimesh.Trimesh, hull_only: bool, settings: CoacdSettings,
-                      where: str) -> tuple[list[trimesh.Trimesh], str]:
-    """Convex pieces of a mesh and how they were made (see the module docstring)."""
-    if hull_only:
-        return convex_hull_piece(mesh), "convex hull (meshes_hull)"
-    if not mesh.is_volume:
-        mesh = mesh.copy()
-        trimesh.repair.fix_normals(mesh)
-    if not mesh.is_volume:
-        return convex_hull_piece(mesh), "convex hull (the mesh is not closed)"
-    if mesh.is_convex:
-        return convex_hull_piece(mesh), "convex hull (the mesh is convex)"
-    return coacd_pieces(mesh, settings, where), f"coacd {json.dumps(settings.arguments())}"
-
-
 def _mesh_geometry(spec: ObjectSpec, settings: CoacdSettings
                    ) -> tuple[str, pathlib.Path, str]:
     """(mesh_dir, surface path, pieces_from) of a meshes object, decomposed on first use."""
@@ -378,7 +361,7 @@ def _mesh_geometry(spec: ObjectSpec, settings: CoacdSettings
     folder = cache_dir("objects", spec.kind) / f"{safe}-{key}"  # made once written
     if not (folder / "info" / "simplified.json").is_file():
         mesh = read_mesh(path)
-        pieces, pieces_from = _collision_pieces(mesh, hull_only, settings, f"mesh {str(path)!r}")
+        pieces, pieces_from = collision_pieces(mesh, hull_only, settings, f"mesh {str(path)!r}")
         write_piece_folder(folder, pieces, mesh, pieces_from, str(path))
     mesh_dir = folder / "urdf" / "meshes"
     pieces_from = folder_info(mesh_dir)["pieces_from"]

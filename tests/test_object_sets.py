@@ -29,7 +29,7 @@ from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from coorgrasp_drake.exceptions import ConfigError, DecompositionFailed, InvalidInput
-from coorgrasp_drake.models import add_object_to_mjspec, convex_decomposition, object_sets
+from coorgrasp_drake.models import add_object_to_mjspec, convex_decomposition
 from coorgrasp_drake.models import random_urdfs as ru
 from coorgrasp_drake.models.convex_decomposition import coacd_available
 from coorgrasp_drake.models.object_sets import (
@@ -527,7 +527,8 @@ def test_meshes_are_decomposed_once_and_rest_on_the_table(tmp_path, monkeypatch)
         opened = resolve_object(specs["open.ply"])
     assert len(opened.load().pieces) == 1
     # cached: a second resolution runs no CoACD
-    monkeypatch.setattr(object_sets, "coacd_pieces", lambda *a, **k: pytest.fail("re-ran CoACD"))
+    monkeypatch.setattr(convex_decomposition, "coacd_pieces",
+                        lambda *a, **k: pytest.fail("re-ran CoACD"))
     assert resolve_object(specs["ring.obj"].id).description == ring.description
     hulls = {s.name: s for s in parse_object_set(f"meshes_hull:{folder}").specs}
     assert len(resolve_object(hulls["ring.obj"]).load().pieces) == 1
