@@ -1,8 +1,9 @@
 """Shared fixtures: offline data, headless matplotlib, and a small test robot.
 
 The tests find local data by the package's own rule (coorgrasp_drake.data_paths),
-applied once here from the repository and exported, so that the commands the
-tests start elsewhere (CLI runs in temporary folders) find the same data.
+applied once here from the repository and exported (a relative $MENAGERIE_ROOT or
+$COORGRASP_DGN_ROOT made absolute from where pytest started), so that the commands
+the tests start elsewhere (CLI runs in temporary folders) find the same data.
 """
 
 from __future__ import annotations
@@ -13,10 +14,13 @@ import pathlib
 import numpy as np
 import pytest
 
-from coorgrasp_drake.data_paths import data_environment
+from coorgrasp_drake.data_paths import DGN_ROOT_VARIABLE, MENAGERIE_VARIABLE, data_environment
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 _cwd = os.getcwd()
+for _name in (MENAGERIE_VARIABLE, DGN_ROOT_VARIABLE):
+    if os.environ.get(_name):  # relative to where pytest started; the subprocesses start elsewhere
+        os.environ[_name] = os.path.abspath(os.environ[_name])
 os.chdir(REPO)  # the rule looks beside the working folder too: apply it from the checkout
 try:
     for _name, _value in data_environment().items():
