@@ -126,6 +126,10 @@ class StationConfig:
     # 10 ms (2 % at 5 ms); 0.02 mm: 0-0.4 % (issue 12, docs/design-decisions.md).
     object_start_depth: float = 2.0e-5
     object_contact: ObjectContact = dc.field(default_factory=ObjectContact)
+    # rad per plant step: the object's angular speed is capped at this / time_step (60 rad/s
+    # at 5 ms), where Drake's explicit gyroscopic update stays stable (systems/spin_limit.py);
+    # a grasped or resting object turns at a few rad/s. 0: no cap.
+    object_spin_limit: float = 0.3
     stage_spacing: float = DEFAULT_STAGE_SPACING  # s between the stages of a control tick
     command_interpolation: str = "ramp"  # one of COMMAND_INTERPOLATIONS
     preset: str = "default"  # an entry of sims/station_presets.yaml
@@ -151,6 +155,9 @@ class StationConfig:
         if not 0.0 <= self.object_start_depth <= 1e-3:
             raise ConfigError("station.object_start_depth", self.object_start_depth,
                               "use 0 to 0.001 m (default 2e-5)")
+        if not (math.isfinite(self.object_spin_limit) and 0.0 <= self.object_spin_limit <= 1.0):
+            raise ConfigError("station.object_spin_limit", self.object_spin_limit,
+                              "use 0 (no cap) to 1 rad per plant step (default 0.3)")
         if self.command_interpolation not in COMMAND_INTERPOLATIONS:
             raise ConfigError("station.command_interpolation", self.command_interpolation,
                               f"choose one of {', '.join(COMMAND_INTERPOLATIONS)}")

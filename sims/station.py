@@ -6,7 +6,9 @@ hydroelastic with fallback by default) with a compliant hydroelastic object
 and rigid table and robot geometry ('point' contact is the fast option),
 SceneGraph, PD-controlled joint actuators fed through the robot's
 desired-state port (actuator order), gravity on the object only (the robot is
-weightless, as in the paper's simulation), no robot-table collisions, and the
+weightless, as in the paper's simulation), the object's angular speed capped where the
+discrete step would go unstable (`SpinLimit`, into the plant's applied generalized
+force input, which is then not exported), no robot-table collisions, and the
 scene's friction per contact pair (`SceneSettings.drake_friction`: 0.6 for
 hand-object and object-table pairs by default). Every plant port is exported
 under its own name (the robot's desired-state input as `robot_desired_state`),
@@ -61,6 +63,7 @@ from coorgrasp_drake.plan_io import PlannedGrasp
 from coorgrasp_drake.sims.plans import resolve_plan
 from coorgrasp_drake.sims.scenario import GraspScenario, StationConfig
 from coorgrasp_drake.sims.settings import SceneSettings
+from coorgrasp_drake.systems.spin_limit import SpinLimit
 
 
 class _HalfSpaceNote(logging.Filter):
@@ -164,6 +167,13 @@ def MakeGraspStation(scenario: GraspScenario, meshcat: Meshcat | None = None, *,
     if prefinalize_callback is not None:
         prefinalize_callback(plant)
     plant.Finalize()
+    if config.object_spin_limit > 0:
+        spin_limit = builder.AddNamedSystem("object_spin_limit", SpinLimit(
+            plant, object_body, config.object_spin_limit / plant.time_step()))
+        builder.Connect(plant.get_state_output_port(object_body.model_instance()),
+                        spin_limit.body_state_port)
+        builder.Connect(spin_limit.generalized_force_port,
+                        plant.get_applied_generalized_force_input_port())
 
     if meshcat is not None:
         MeshcatVisualizer.AddToBuilder(

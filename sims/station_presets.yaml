@@ -6,12 +6,14 @@
 default: {}
 
 # The station of issues 3-11 (the Drake rows of docs/results/dgn_subset before issue 12):
-# 4 ms steps, the reference's 20 ms command stairs, the object starting just on the table.
+# 4 ms steps, the reference's 20 ms command stairs, the object starting just on the table,
+# no cap on the object's angular speed.
 reference:
   plant:
     time_step: 0.004
   command_interpolation: stairs
   object_start_depth: 0.0
+  object_spin_limit: 0.0
 
 # Hand-object point contact (the robot geometry is not hydroelastic; object-table contact
 # stays hydroelastic) at 10 ms, with the reference's command stairs (a ramped lift let a
