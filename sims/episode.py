@@ -106,8 +106,8 @@ def run_episode(scenario: GraspScenario, *, grasp: PlannedGrasp | None = None,
 def _hint(error: Exception) -> str:
     """What to try for an error the simulation itself raised ('' if none applies)."""
     if "non-finite value" in str(error):
-        return (" (the simulation diverged: usually a light object knocked free and spinning, "
-                "or one resting on many small convex pieces; try "
+        return (" (the simulation diverged: usually an object resting on many small convex "
+                "pieces, or a light object flung at a step too large for its contacts; try "
                 "--scenario-text '{station: {object_contact: {piece_modulus: hull_thickness}}}' "
                 "or a smaller station.plant.time_step)")
     return ""
