@@ -11,38 +11,21 @@ diverges at 10 ms without the cap).
 
 from __future__ import annotations
 
+import pathlib
+import sys
 import time
 
 import numpy as np
-from pydrake.multibody.math import SpatialVelocity
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import RotationalInertia, SpatialInertia
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
-from coorgrasp_drake.systems.spin_limit import SpinLimit
+# The spinning body lives with the tests, its other user.
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
+from spinning_body import spinning_body  # noqa: E402
 
 
 def spinning(time_step: float, w0: float, capped: bool):
-    """A simulator of the body spinning at w0 rad/s, the cap at 0.3 rad per step if capped."""
-    builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=time_step), builder)
-    instance = plant.AddModelInstance("object")
-    body = plant.AddRigidBody("object", instance, SpatialInertia.MakeFromCentralInertia(
-        0.1, [0.01, 0.0, 0.0], RotationalInertia(2e-5, 3e-5, 4.5e-5)))
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    plant.Finalize()
-    if capped:
-        limit = builder.AddSystem(SpinLimit(plant, body, 0.3 / time_step))
-        builder.Connect(plant.get_state_output_port(instance), limit.body_state_port)
-        builder.Connect(limit.generalized_force_port,
-                        plant.get_applied_generalized_force_input_port())
-    diagram = builder.Build()
-    context = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    w = w0 * np.array([1.0, 0.3, 0.2]) / np.linalg.norm([1.0, 0.3, 0.2])
-    plant.SetFreeBodySpatialVelocity(plant_context, body, SpatialVelocity(w, [0.1, 0.0, 0.0]))
-    simulator = Simulator(diagram, context)
+    """The body spinning at w0 rad/s, capped at 0.3 rad per step if `capped`."""
+    simulator, _, plant_context, body = spinning_body(
+        time_step, w0, 0.3 / time_step if capped else None, v0=(0.1, 0.0, 0.0))
     simulator.Initialize()
     return simulator, body, plant_context
 
