@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import RigidBody
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -59,19 +61,11 @@ class SpinLimit(LeafSystem):
         if not speed > self.max_speed:  # every step of a normal episode; also NaN, so that the
             output.SetZero()           # plant reports a diverged state where it arises
             return
-        R_WB = _rotation(x[0:4])
+        q_WB = x[0:4]
+        R_WB = RotationMatrix(Quaternion(q_WB / np.linalg.norm(q_WB))).matrix()
         I_W = R_WB @ self._I_Bcm_B @ R_WB.T
         tau = np.zeros(self._nv)
         tau[self._w_start:self._w_start + 3] = -I_W @ (w_WB * (1.0 - self.max_speed / speed)) \
             / self._dt
         output.SetFromVector(tau)
 
-
-def _rotation(quaternion: np.ndarray) -> np.ndarray:
-    """R from a (not necessarily unit) quaternion w x y z."""
-    w, x, y, z = quaternion / np.linalg.norm(quaternion)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
