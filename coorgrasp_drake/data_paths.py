@@ -5,8 +5,12 @@ One rule, the same for every command, worker and test (`DATA_RULE`):
 1. the environment variable: $MENAGERIE_ROOT (a Menagerie checkout) and
    $COORGRASP_DGN_ROOT (the dgn_subset folder), or an explicit path given to
    `dgn_root` (a scenario's `dgn_root`, `bench --dgn-root`);
-2. else a `shared` folder beside the working directory or beside the source
-   tree: `../shared/menagerie` and `../shared/benchmarks/dgn_subset`;
+2. else a `shared` folder beside the working directory or beside one of its
+   parents (up to `SHARED_LEVELS` folders up, nearest first: `../shared`,
+   `../../shared`, ...), then beside the source tree, holding `menagerie` and
+   `benchmarks/dgn_subset`. So a command run in a checkout or in one of its
+   folders (notebooks/, tests/, docs/) finds the `shared` beside the checkout,
+   with the package installed editable or not;
 3. else Menagerie hands are downloaded by `mujoco_menagerie` (internet needed)
    and the dgn_subset is missing (an error that states this rule).
 
@@ -25,17 +29,26 @@ from coorgrasp_drake.exceptions import InvalidInput
 MENAGERIE_VARIABLE = "MENAGERIE_ROOT"
 DGN_ROOT_VARIABLE = "COORGRASP_DGN_ROOT"
 DGN_HANDS = ("shadow", "allegro", "leap_tac3d")  # the hands the dgn_subset has grasps for
+SHARED_LEVELS = 4  # how many folders up from the working directory a `shared` is looked for
 DATA_RULE = (f"local data is found from ${MENAGERIE_VARIABLE} and ${DGN_ROOT_VARIABLE}, else in "
-             "../shared/menagerie and ../shared/benchmarks/dgn_subset beside the working folder "
-             "or the source tree (Menagerie hands are otherwise downloaded)")
+             "shared/menagerie and shared/benchmarks/dgn_subset beside the working folder or "
+             f"one of its {SHARED_LEVELS - 1} parents (../shared, ../../shared, ...) or beside "
+             "the source tree (Menagerie hands are otherwise downloaded)")
 _SHARED_MENAGERIE = pathlib.Path("menagerie")
 _SHARED_DGN = pathlib.Path("benchmarks") / "dgn_subset"
 
 
 def shared_candidates(relative: pathlib.Path) -> list[pathlib.Path]:
-    """`../shared/<relative>` beside the working directory and beside the source tree."""
+    """`shared/<relative>` beside the working directory and each of its parents up to
+    `SHARED_LEVELS` folders up (nearest first), then beside the source tree.
+
+    The source-tree candidate serves editable installs; installed into site-packages
+    it points inside the environment and finds nothing, so the working directory's
+    ancestors are what a clean checkout's notebooks/ or tests/ rely on.
+    """
     tree = pathlib.Path(__file__).resolve().parents[1]  # the checkout holding this package
-    return [pathlib.Path.cwd().parent / "shared" / relative, tree.parent / "shared" / relative]
+    above = pathlib.Path.cwd().parents[:SHARED_LEVELS]
+    return [*(folder / "shared" / relative for folder in above), tree.parent / "shared" / relative]
 
 
 def menagerie_root() -> pathlib.Path | None:

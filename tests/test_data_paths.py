@@ -33,6 +33,46 @@ def test_variables_first_then_shared_beside_the_working_folder(layout, monkeypat
                    "COORGRASP_DGN_ROOT": str(elsewhere.resolve())}
 
 
+def installed_non_editable(tmp_path, monkeypatch):
+    """The package as a wheel installs it: in site-packages, no `shared` beside its tree."""
+    site = tmp_path / "venv" / "lib" / "site-packages"
+    monkeypatch.setattr(data_paths, "__file__", str(site / "coorgrasp_drake" / "data_paths.py"))
+    monkeypatch.delenv("MENAGERIE_ROOT", raising=False)
+    monkeypatch.delenv("COORGRASP_DGN_ROOT", raising=False)
+
+
+@pytest.mark.parametrize("working", ["checkout/notebooks", "checkout/tests",
+                                     "checkout/docs/results/dgn_subset"])
+def test_a_folder_inside_a_checkout_finds_shared_beside_the_checkout(layout, monkeypatch,
+                                                                     working):
+    """<tmp>/checkout/notebooks (a kernel started there, the package not editable) finds
+    <tmp>/shared: before, only ../shared of the working folder itself was looked at."""
+    installed_non_editable(layout, monkeypatch)
+    (layout / working).mkdir(parents=True)
+    monkeypatch.chdir(layout / working)
+    assert data_paths.menagerie_root().resolve() == layout / "shared" / "menagerie"
+    assert data_paths.dgn_root().resolve() == layout / "shared" / "benchmarks" / "dgn_subset"
+    assert data_paths.data_environment() == {
+        "MENAGERIE_ROOT": str(layout / "shared" / "menagerie"),
+        "COORGRASP_DGN_ROOT": str(layout / "shared" / "benchmarks" / "dgn_subset")}
+
+
+def test_the_nearest_shared_wins_and_the_search_is_bounded(layout, monkeypatch):
+    installed_non_editable(layout, monkeypatch)
+    nearer = layout / "checkout" / "shared" / "benchmarks" / "dgn_subset"
+    (nearer / "grasps").mkdir(parents=True)
+    (layout / "checkout" / "notebooks").mkdir()
+    monkeypatch.chdir(layout / "checkout" / "notebooks")
+    assert data_paths.dgn_root().resolve() == nearer  # ../shared before ../../shared
+    assert data_paths.menagerie_root().resolve() == layout / "shared" / "menagerie"
+    deep = layout.joinpath(*["d"] * (data_paths.SHARED_LEVELS + 1))
+    deep.mkdir(parents=True)
+    monkeypatch.chdir(deep)  # <tmp>/shared is SHARED_LEVELS + 1 folders up: not looked at
+    assert data_paths.menagerie_root() is None
+    with pytest.raises(InvalidInput, match="no dgn_subset was found"):
+        data_paths.dgn_root()
+
+
 def test_missing_data_says_the_rule(layout, monkeypatch):
     monkeypatch.delenv("COORGRASP_DGN_ROOT", raising=False)
     monkeypatch.setattr(data_paths, "shared_candidates", lambda rel: [])
