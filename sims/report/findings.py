@@ -2,11 +2,17 @@
 
 Intervals: percentile bootstrap (2000 resamples, seeded, so a report is reproducible) of
 the SR over valid episodes and of the mean Pos, Rot and wrench over successes, per
-(engine, offset cm, noise, hand, method). Findings (paper, Sec. VI-B): at a nonzero
-offset ours has the lowest position error (ours < no_arm < open loop) and the lowest
-wrench, with intervals that separate from open loop's, and ours' SR is at least open
-loop's (where no_arm did not run, the position order is ours < open loop). Each is
-reported per engine, offset, noise and hand as holds / does not hold.
+(engine, offset cm, noise, hand, method). The resampled unit is the grasp, (hand, grasp)
+of each row: the episodes of one grasp (its directions, offsets and methods) share its
+object and contacts and are not independent, so resampling episodes would narrow the
+intervals as if each grasp were eight. A resample draws grasps with replacement and
+takes the SR and the means over all their episodes (a ratio of sums).
+
+Findings (paper, Sec. VI-B): at a nonzero offset ours has the lowest position error
+(ours < no_arm < open loop) and the lowest wrench, with intervals that separate from
+open loop's, and ours' SR is at least open loop's (where no_arm did not run, the
+position order is ours < open loop). Each is reported per engine, offset, noise and
+hand as holds / does not hold.
 """
 
 from __future__ import annotations
@@ -26,32 +32,67 @@ LEVEL = 0.95
 SEED = 0
 
 
-def bootstrap_mean(values: Sequence[float], resamples: int = RESAMPLES, level: float = LEVEL,
-                   seed: int = SEED) -> tuple[float, float] | None:
-    """Percentile bootstrap interval of the mean of `values` (None for fewer than 2)."""
-    data = np.asarray([v for v in values if v is not None], dtype=float)
-    if len(data) < 2:
+def bootstrap_clusters(clusters: Sequence[Sequence[float]], resamples: int = RESAMPLES,
+                       level: float = LEVEL, seed: int = SEED) -> tuple[float, float] | None:
+    """Percentile bootstrap interval of the mean of all values, resampling whole clusters.
+
+    Each resample draws len(clusters) clusters with replacement and takes the mean of
+    all their values (sum over count); None values are left out, and so are clusters
+    left empty. None when fewer than 2 clusters hold a value: one grasp gives no
+    interval over grasps.
+    """
+    sums, counts = [], []
+    for cluster in clusters:
+        values = [float(v) for v in cluster if v is not None and np.isfinite(v)]
+        if values:
+            sums.append(sum(values))
+            counts.append(len(values))
+    if len(sums) < 2:
         return None
+    sums, counts = np.asarray(sums), np.asarray(counts, dtype=float)
     rng = np.random.default_rng(seed)
-    means = data[rng.integers(0, len(data), size=(resamples, len(data)))].mean(axis=1)
+    picks = rng.integers(0, len(sums), size=(resamples, len(sums)))
+    means = sums[picks].sum(axis=1) / counts[picks].sum(axis=1)
     tail = 50.0 * (1.0 - level)
     low, high = np.percentile(means, [tail, 100.0 - tail])
     return float(low), float(high)
 
 
+def bootstrap_mean(values: Sequence[float], resamples: int = RESAMPLES, level: float = LEVEL,
+                   seed: int = SEED) -> tuple[float, float] | None:
+    """Percentile bootstrap interval of the mean of independent `values` (None for fewer
+    than 2): each value its own cluster."""
+    return bootstrap_clusters([[v] for v in values], resamples, level, seed)
+
+
+def grasp_key(row: dict) -> tuple:
+    """The resampled unit of a row: (hand, grasp)."""
+    return row["hand"], row.get("grasp") or row.get("name") or row["id"]
+
+
+def grasp_intervals(rows: Sequence[dict]) -> dict:
+    """{'sr': (lo, hi) in %, 'pos_err_mm': (lo, hi), ...} of `rows` (one group, or a pooled
+    one: its grasps are those of all its hands), grasps resampled; None where too few."""
+    by_grasp: dict[tuple, list] = defaultdict(list)
+    for row in rows:
+        by_grasp[grasp_key(row)].append(row)
+    clusters = [by_grasp[key] for key in sorted(by_grasp, key=str)]
+    valid = (SUCCESS, FAILURE, DEGRADED)
+    out = {"sr": bootstrap_clusters([[100.0 * (row["status"] == SUCCESS) for row in cluster
+                                      if row["status"] in valid] for cluster in clusters])}
+    for metric in METRICS:
+        out[metric] = bootstrap_clusters([[row.get(metric) for row in cluster
+                                           if row["status"] == SUCCESS] for cluster in clusters])
+    return out
+
+
 def group_intervals(rows: Sequence[dict]) -> dict[tuple, dict]:
-    """{group key: {'sr': (lo, hi) in %, 'pos_err_mm': (lo, hi), ...}} (None: too few)."""
+    """{group key: {'sr': (lo, hi) in %, 'pos_err_mm': (lo, hi), ...}} (None: too few),
+    grasps resampled."""
     groups: dict[tuple, list] = defaultdict(list)
     for row in rows:
         groups[group_key(row)].append(row)
-    out = {}
-    for key, members in sorted(groups.items()):
-        valid = [row for row in members if row["status"] in (SUCCESS, FAILURE, DEGRADED)]
-        sr = bootstrap_mean([100.0 * (row["status"] == SUCCESS) for row in valid])
-        successes = [row for row in members if row["status"] == SUCCESS]
-        out[key] = {"sr": sr, **{metric: bootstrap_mean([row.get(metric) for row in successes])
-                                 for metric in METRICS}}
-    return out
+    return {key: grasp_intervals(members) for key, members in sorted(groups.items())}
 
 
 def _interval(bounds, digits: int) -> str:
@@ -81,7 +122,8 @@ def interval_table(stats: dict[tuple, dict], intervals: dict[tuple, dict], engin
                 cells.append("–" if mean is None else
                              f"{mean:.{digits}f} {_interval(bounds.get(metric), digits)}")
         lines.append(cells)
-    out = [f"### Bootstrap 95 % intervals: {engine}, offset {offset:g} cm, noise {noise:g}", ""]
+    out = [f"### Bootstrap 95 % intervals: {engine}, offset {offset:g} cm, noise {noise:g}", "",
+           "Grasps resampled (all episodes of a grasp together), not episodes.", ""]
     return out + markdown_table(header, lines) + [""]
 
 
@@ -150,6 +192,6 @@ def findings_table(items: Sequence[dict]) -> list[str]:
               "Lowest wrench", "Wrench interval below open loop's", "SR ours >= open loop"]
     out = ["## The paper's findings", "",
            "At each nonzero offset: does ours have the lowest position error and wrench, with "
-           "bootstrap 95 % intervals wholly below open loop's, and an SR at least open "
-           "loop's?", ""]
+           "bootstrap 95 % intervals (grasps resampled) wholly below open loop's, and an SR at "
+           "least open loop's?", ""]
     return out + markdown_table(header, lines) + [""]

@@ -4,15 +4,24 @@ A group is (engine, offset cm, noise, hand, method). SR = success / (success +
 failure + solver_degraded): a degraded episode counts as not successful even if
 its lift passed (that count is kept); invalid_initialization and error episodes
 are left out of the rate and counted. Pos, Rot and the normalized wrench: mean
-and population std (the reference's control_stat) over successful episodes.
-Rows come from the results store (`sims/bench/store.py`) only.
+and population std (the reference's control_stat) over successful episodes; a
+metric that is missing or not finite is left out (a cell with no value shows '–').
+Beside SR, `far_successes` counts the successes that end more than FAR_POS_MM from
+the target, with the worst Pos and Rot among successes, so an outlier that the
+paper's success test passes cannot hide in a mean. Rows come from the results store
+(`sims/bench/store.py`) only; each is checked for the fields the report reads, and
+the manifest is read tolerantly (the report does not need it).
 """
 
 from __future__ import annotations
 
+import gzip
 import json
+import math
 import pathlib
+import shutil
 import statistics
+import tempfile
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Sequence
 
@@ -21,25 +30,144 @@ import numpy as np
 from coorgrasp_drake.controllers.registry import TABLE_ORDER
 from coorgrasp_drake.data_paths import DGN_HANDS
 from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.sims.bench import store
 from coorgrasp_drake.sims.bench.store import EPISODES_FILE, MANIFEST_FILE, read_rows
 from coorgrasp_drake.sims.episode_result import DEGRADED, FAILURE, STATUSES, SUCCESS
 
 METRICS = ("pos_err_mm", "rot_err_deg", "norm_wrench")
 COUNTS = STATUSES
+# A success that ends farther than this from the target is counted apart, mm.
+FAR_POS_MM = 50.0
+# The manifest key under which load_results says why the manifest was ignored.
+MANIFEST_PROBLEM = "report_manifest_problem"
+# Committed result folders hold their rows gzipped; the report reads them as they are.
+GZIPPED_EPISODES = EPISODES_FILE + ".gz"
+
+_TEXT_FIELDS = ("id", "engine", "hand", "method")
+_NUMBER_FIELDS = ("offset", "noise")
+_OPTIONAL_NUMBERS = (*METRICS, "wall_s", "worker_s", "solver_ms_mean", "peak_rss_mb")
+_OPTIONAL_TEXT = ("grasp", "name", "message", "worker_host", "settings_hash")
 
 
 def load_results(results: pathlib.Path) -> tuple[list[dict], dict]:
-    """The rows (one per id, the last written wins) and the manifest ({} if absent)."""
+    """The checked rows (one per id, the last written wins) and the manifest ({} if absent or
+    unreadable, then with MANIFEST_PROBLEM saying why)."""
     results = pathlib.Path(results)
     path = results / EPISODES_FILE
-    if not path.is_file():
+    if not path.is_file() and (results / GZIPPED_EPISODES).is_file():
+        raw = _read_gzipped_rows(results / GZIPPED_EPISODES)
+    elif path.is_file():
+        raw = _read(path)
+    else:
         raise InvalidInput(f"{path} not found: give the --out folder of a `coorgrasp bench` run")
-    by_id = {row["id"]: row for row in read_rows(path)}
+    by_id = {}
+    for number, row in enumerate(raw, start=1):
+        row = check_row(row, path, number)
+        by_id[row["id"]] = row
     if not by_id:
         raise InvalidInput(f"{path} holds no finished episode yet; run `coorgrasp bench` first")
-    manifest_path = results / MANIFEST_FILE
-    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-    return list(by_id.values()), manifest
+    return list(by_id.values()), load_manifest(results / MANIFEST_FILE)
+
+
+def _read(path: pathlib.Path) -> list:
+    """read_rows, with an unreadable file (permission, bad bytes) as InvalidInput."""
+    try:
+        return read_rows(path)
+    except (OSError, UnicodeDecodeError) as error:
+        raise InvalidInput(f"{path}: cannot read the rows ({type(error).__name__}: {error}); "
+                           "check the file or give another results folder") from None
+
+
+def _read_gzipped_rows(path: pathlib.Path) -> list:
+    """The rows of a committed episodes.jsonl.gz, unpacked to a temporary file for read_rows."""
+    with tempfile.TemporaryDirectory() as folder:
+        plain = pathlib.Path(folder) / EPISODES_FILE
+        try:
+            with gzip.open(path, "rb") as source, plain.open("wb") as target:
+                shutil.copyfileobj(source, target)
+        except (OSError, EOFError) as error:
+            raise InvalidInput(f"{path}: not a readable gzip file ({error}); unpack it by hand "
+                               "or give another results folder") from None
+        try:
+            return _read(plain)
+        except InvalidInput as error:
+            raise InvalidInput(str(error).replace(str(plain), str(path))) from None
+
+
+def check_row(row, path: pathlib.Path, number: int) -> dict:
+    """`row` with the fields the report reads checked (InvalidInput naming the row and field)
+    and non-finite metrics as None."""
+    def bad(field: str, why: str) -> InvalidInput:
+        name = f" ({row['id']})" if isinstance(row, dict) and isinstance(row.get("id"), str) \
+            else ""
+        return InvalidInput(f"{path}: row {number}{name}: {field} {why}; delete or fix that row "
+                            "(its episode reruns with `coorgrasp bench`)")
+
+    if not isinstance(row, dict):
+        raise bad("the row", f"is a JSON {type(row).__name__}, not an object")
+    for field in _TEXT_FIELDS:
+        if not isinstance(row.get(field), str) or not row[field]:
+            raise bad(f"field {field!r}", f"is {row.get(field)!r}, not a non-empty string")
+    if row.get("status") not in STATUSES:
+        raise bad("field 'status'", f"is {row.get('status')!r}, not one of {', '.join(STATUSES)}")
+    for field in _NUMBER_FIELDS:
+        if not _is_number(row.get(field)) or not math.isfinite(row[field]):
+            raise bad(f"field {field!r}", f"is {row.get(field)!r}, not a finite number")
+    if isinstance(row.get("direction"), bool) or not isinstance(row.get("direction"), int):
+        raise bad("field 'direction'", f"is {row.get('direction')!r}, not an integer")
+    out = dict(row)
+    for field in _OPTIONAL_NUMBERS:
+        value = row.get(field)
+        if value is not None and not _is_number(value):
+            raise bad(f"field {field!r}", f"is {value!r}, not a number or null")
+        if value is not None and not math.isfinite(value):
+            out[field] = None
+    for field in _OPTIONAL_TEXT:
+        if row.get(field) is not None and not isinstance(row[field], str):
+            raise bad(f"field {field!r}", f"is {row[field]!r}, not a string or null")
+    if row.get("worker_pid") is not None and not isinstance(row["worker_pid"], int | str):
+        raise bad("field 'worker_pid'", f"is {row['worker_pid']!r}, not an integer or null")
+    return out
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def load_manifest(path: pathlib.Path) -> dict:
+    """manifest.json as a dict with the types the report reads, {} if absent; unreadable or
+    malformed parts are dropped (the report needs only the rows) and named under
+    MANIFEST_PROBLEM."""
+    if not path.exists():
+        return {}
+    reader = getattr(store, "read_manifest", None)
+    try:
+        manifest = reader(path) if reader is not None else json.loads(path.read_bytes())
+    except Exception as error:  # whatever a damaged manifest raises, the report ignores it
+        return {MANIFEST_PROBLEM: f"unreadable ({type(error).__name__})"}
+    if manifest is None:
+        return {MANIFEST_PROBLEM: "unreadable"}
+    if not isinstance(manifest, dict):
+        return {MANIFEST_PROBLEM: f"a JSON {type(manifest).__name__}, not an object"}
+    out, dropped = {}, []
+    for key, value in manifest.items():
+        wanted = {"versions": dict, "machine": dict, "runs": list}.get(key)
+        if wanted is not None and not isinstance(value, wanted):
+            dropped.append(key)
+            continue
+        out[key] = value
+    if isinstance(out.get("runs"), list):
+        runs = [run for run in out["runs"] if isinstance(run, dict)]
+        if len(runs) != len(out["runs"]):
+            dropped.append("runs entries")
+        out["runs"] = [{**run, "executor": run.get("executor")
+                        if isinstance(run.get("executor"), dict) else None} for run in runs]
+    if isinstance(out.get("versions"), dict) and not isinstance(out["versions"].get("git"),
+                                                                   dict | None):
+        out["versions"] = {**out["versions"], "git": None}
+    if dropped:
+        out[MANIFEST_PROBLEM] = "malformed " + ", ".join(dropped)
+    return out
 
 
 def offset_cm(row: dict) -> float:
@@ -52,10 +180,12 @@ def group_key(row: dict) -> tuple:
 
 
 def mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
-    """Mean and population std (as the reference's control_stat), None for no values."""
-    if not values:
+    """Mean and population std (as the reference's control_stat) of the finite values,
+    None for none."""
+    array = np.asarray([v for v in values if v is not None], dtype=float)
+    array = array[np.isfinite(array)]
+    if not len(array):
         return None, None
-    array = np.asarray(values, dtype=float)
     return float(array.mean()), float(array.std())
 
 
@@ -69,6 +199,7 @@ def summarize(rows: Sequence[dict]) -> dict:
                                   if row["status"] == DEGRADED and row.get("success")),
            "sr": 100.0 * counts[SUCCESS] / denominator if denominator else None}
     out |= success_metrics(rows, successes)
+    out |= far_successes(successes)
     walls = [row["wall_s"] for row in rows if row.get("wall_s")]
     out["wall_s_median"] = statistics.median(walls) if walls else None
     busy = sum(row.get("worker_s") or row.get("wall_s") or 0.0 for row in rows)
@@ -87,6 +218,16 @@ def success_metrics(rows: Sequence[dict], successes: Sequence[dict]) -> dict:
     walls = [row["wall_s"] for row in rows if row.get("wall_s")]
     out["wall_s_mean"] = statistics.fmean(walls) if walls else None
     return out
+
+
+def far_successes(successes: Sequence[dict]) -> dict:
+    """How many successes end more than FAR_POS_MM from the target, and the worst Pos (mm)
+    and Rot (deg) among all successes (None without one)."""
+    pos = [row["pos_err_mm"] for row in successes if row.get("pos_err_mm") is not None]
+    rot = [row["rot_err_deg"] for row in successes if row.get("rot_err_deg") is not None]
+    return {"far_successes": sum(1 for value in pos if value > FAR_POS_MM),
+            "pos_err_mm_max": max(pos) if pos else None,
+            "rot_err_deg_max": max(rot) if rot else None}
 
 
 def ordered(values: Iterable[str], order: Sequence[str]) -> list[str]:

@@ -2,14 +2,16 @@
 
 Table II follows the paper's layout per engine, offset and noise: rows are the
 methods in the paper's order, columns per hand SR %, Pos mm, Rot deg and the
-normalized wrench (mean +- population std over successes), with a table of
-episode counts per outcome. Table V: noise scale -> SR, Pos, Rot, Wrench,
+normalized wrench (mean +- population std over successes), a line counting the
+successes that end far from the target (FAR_POS_MM), and a table of episode
+counts per outcome. Table V: noise scale -> SR, Pos, Rot, Wrench,
 pooled over hands, when several noise levels were run.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 import re
 from collections import Counter
@@ -18,12 +20,26 @@ from collections.abc import Iterable, Sequence
 from coorgrasp_drake.controllers.registry import LABELS, TABLE_ORDER
 from coorgrasp_drake.data_paths import DGN_HANDS
 from coorgrasp_drake.sims.episode_result import ERROR
-from coorgrasp_drake.sims.report.stats import ordered, pooled_stats
+from coorgrasp_drake.sims.report.stats import (
+    FAR_POS_MM,
+    MANIFEST_PROBLEM,
+    ordered,
+    pooled_stats,
+)
+
+
+def _known(value) -> bool:
+    """A finite number (not None, NaN, a bool or a string from a damaged manifest)."""
+    return isinstance(value, int | float) and not isinstance(value, bool) \
+        and math.isfinite(value)
 
 
 def cell(mean, std, digits: int) -> str:
-    if mean is None:
+    """'mean ± std', the mean alone without a std, '–' without a (finite) mean."""
+    if not _known(mean):
         return "–"
+    if not _known(std):
+        return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
@@ -89,10 +105,27 @@ def table_ii(stats: dict[tuple, dict], engine: str, offset: float, noise: float)
         counts.append(count_cells)
     out = [f"### Table II: {engine}, offset {offset:g} cm, noise {noise:g}", ""]
     out += markdown_table(header, lines)
+    out += ["", far_line({(hand, method): stats.get((engine, offset, noise, hand, method))
+                          for method in methods for hand in hands})]
     out += ["", "Episodes per outcome (success/failure/solver_degraded/invalid_initialization/"
             "error):", ""]
     out += markdown_table(["Method"] + hands, counts)
     return out + [""]
+
+
+def far_line(groups: dict[tuple, dict | None]) -> str:
+    """One line: per (hand, method) with any, the successes ending more than FAR_POS_MM from
+    the target, with the largest Pos and Rot among that group's successes."""
+    far = [(hand, method, group) for (hand, method), group in groups.items()
+           if group is not None and group.get("far_successes")]
+    head = (f"Successes that end more than {FAR_POS_MM:g} mm from the target (counted in SR and "
+            "in the means above)")
+    if not far:
+        return head + ": none."
+    return head + ": " + "; ".join(
+        f"{LABELS.get(method, method)} {hand} {group['far_successes']} (max Pos "
+        f"{fmt(group['pos_err_mm_max'], 0)} mm, max Rot {fmt(group['rot_err_deg_max'], 0)}°)"
+        for hand, method, group in far) + "."
 
 
 def table_v(rows: Sequence[dict]) -> list[str]:
@@ -135,7 +168,7 @@ def _first_line(message: str | None) -> str:
 
 
 def fmt(value, digits: int = 2) -> str:
-    return "–" if value is None else f"{value:.{digits}f}"
+    return f"{value:.{digits}f}" if _known(value) else "–"
 
 
 def throughput_tables(data: dict) -> list[str]:
@@ -179,12 +212,15 @@ def report_header(rows: Sequence[dict], manifest: dict, results: pathlib.Path) -
     if versions:
         git = versions.get("git") or {}
         out += ["", f"coorgrasp-drake {versions.get('coorgrasp-drake')} (git "
-                f"{(git.get('commit') or '?')[:10]}{', modified' if git.get('dirty') else ''}), "
+                f"{str(git.get('commit') or '?')[:10]}{', modified' if git.get('dirty') else ''}), "
                 f"drake {versions.get('drake')}, mujoco {versions.get('mujoco')}, "
                 f"numpy {versions.get('numpy')}, Python {versions.get('python')}; "
                 f"{machine.get('platform')}, {machine.get('cpu_count')} CPUs."]
     if manifest.get("config"):
         out += ["", f"Config: `{json.dumps(manifest['config'])}`"]
+    if manifest.get(MANIFEST_PROBLEM):
+        out += ["", f"manifest.json is {manifest[MANIFEST_PROBLEM]}: ignored (the tables need "
+                "only the rows)."]
     settings = Counter(row.get("settings_hash") for row in rows)
     if len(settings) > 1:
         out += ["", f"**Warning: the rows come from {len(settings)} different scenario settings** "
@@ -193,5 +229,7 @@ def report_header(rows: Sequence[dict], manifest: dict, results: pathlib.Path) -
     out += ["", "SR = success / (success + failure + solver_degraded), in %, with (successes/"
             "denominator); invalid_initialization and error episodes are not in the rate and are "
             "counted below each table. Pos (mm), Rot (deg) and the normalized wrench: mean ± "
-            "population std over successful episodes.", ""]
+            "population std over successful episodes. Success is the paper's lift test, "
+            "wherever the object ends: the line under each table counts the successes that "
+            f"end more than {FAR_POS_MM:g} mm from the target.", ""]
     return out

@@ -15,6 +15,7 @@ import json
 import pathlib
 from collections import Counter
 
+from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.sims.bench.store import json_safe
 from coorgrasp_drake.sims.report.authors import compare_reference, load_reference, reference_tables
 from coorgrasp_drake.sims.report.charts import plot_noise, plot_offsets, plot_wall_times
@@ -35,7 +36,8 @@ from coorgrasp_drake.sims.report.tables import (
 from coorgrasp_drake.sims.report.tables import settings as setting_keys
 
 CSV_FIELDS = (["engine", "offset_cm", "noise", "hand", "method", "n", *COUNTS, "degraded_lifted",
-               "sr"] + [f"{k}_{s}" for k in METRICS for s in ("mean", "std")]
+               "sr", "far_successes"] + [f"{k}_{s}" for k in METRICS for s in ("mean", "std")]
+              + ["pos_err_mm_max", "rot_err_deg_max"]
               + ["wall_s_mean", "wall_s_median", "episodes_per_core_minute", "solver_ms_mean",
                  "ref_n", "ref_success", "ref_failure", "ref_invalid", "ref_sr"]
               + [f"ref_{k}_{s}" for k in METRICS for s in ("mean", "std")]
@@ -58,8 +60,23 @@ def csv_lines(stats: dict[tuple, dict], comparison: dict) -> list[dict]:
 
 
 def write_report(results, *, reference=None) -> list[pathlib.Path]:
-    """Write report.md, report.csv, report.json and the PNGs into `results`; returns the paths."""
+    """Write report.md, report.csv, report.json and the PNGs into `results`; returns the paths.
+
+    Raises:
+        InvalidInput: the rows are missing or malformed, or a file cannot be read or
+            written (permission, disk full); the message names the file.
+    """
     results = pathlib.Path(results)
+    try:
+        return _write_report(results, reference)
+    except OSError as error:
+        where = error.filename or results
+        raise InvalidInput(f"{where}: {error.strerror or error}; the report needs its inputs "
+                           "readable and the folder writable with free space (or report a copy "
+                           "of the folder)") from None
+
+
+def _write_report(results: pathlib.Path, reference) -> list[pathlib.Path]:
     rows, manifest = load_results(results)
     stats = group_stats(rows)
     reference_rows = load_reference(reference) if reference is not None else None
