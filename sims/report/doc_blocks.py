@@ -7,7 +7,8 @@ show; everything between the markers is rewritten from the rows:
     | ... generated ... |
     <!-- /coorgrasp:table -->
 
-    ... <!-- coorgrasp:value results=docs/results/dgn_subset value=count status=success -->2539<!-- /coorgrasp:value --> successes ...
+    ... <!-- coorgrasp:value results=docs/results/dgn_subset value=count status=success -->
+    2539<!-- /coorgrasp:value --> successes ...   (one line in a doc)
 
 Arguments are `key=value` (lists comma-separated, no spaces). Tables (`table=`):
 
