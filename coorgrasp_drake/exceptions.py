@@ -27,6 +27,16 @@ class ConfigError(CoorgraspError, ValueError):
         super().__init__(f"config field '{field}' = {value!r} is invalid: {fix}")
 
 
+class ResultsIOError(CoorgraspError):
+    """Reading or writing a results folder failed (disk full, file too large, no permission,
+    a folder where a file should be). The message names the path and what to do; the rows
+    already written are kept and rerunning the command resumes."""
+
+    def __init__(self, path, message: str):
+        self.path = str(path)
+        super().__init__(f"{path}: {message}")
+
+
 class UnknownName(CoorgraspError, KeyError):
     """A name (method, hand, joint, body) is not one of the known ones."""
 

@@ -3,15 +3,19 @@
     from coorgrasp_drake.sims.bench import BenchConfig, run_benchmark
     run_benchmark(BenchConfig(hands=("shadow",), methods=("ours", "open_loop")), "results")
 
-or `coorgrasp bench ...`. The runner enumerates the episodes (`spec`), compares
-them with the results store (`store`: skip finished ids, refuse stale ones),
+or `coorgrasp bench ...`. The runner checks the results folder (`store`: not a
+file, not a plan folder, a readable manifest), enumerates the episodes (`spec`),
+compares them with the results store (skip finished ids, refuse stale ones),
 prepares the hands' cached models, hands the remaining tasks to an executor
 (`executors`: local processes by default, Ray with `use_ray`), and appends every
-row as it arrives, with a progress bar and the manifest's run entry.
+row as it arrives, with a progress bar and the manifest's run entry. A run that
+stops on an exception or Ctrl-C records its outcome and the episodes it ran in
+the manifest before the exception goes on; its rows stay, and a rerun resumes.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses as dc
 import os
 import pathlib
@@ -42,7 +46,9 @@ from coorgrasp_drake.sims.bench.spec import (
 from coorgrasp_drake.sims.bench.store import (
     EPISODES_FILE,
     append_row,
+    check_results_folder,
     finish_manifest,
+    open_rows,
     plan_resume,
     results_lock,
     start_manifest,
@@ -60,6 +66,9 @@ class BenchSummary:
     ran: int
     statuses: dict
     elapsed_s: float
+    foreign: int = 0  # rows in the file that no run of the manifest wrote (kept)
+    foreign_example: str = ""
+    run_id: str = ""
 
 
 def usable_cpus() -> int:
@@ -85,6 +94,7 @@ def run_benchmark(config: BenchConfig, out, *, workers: int | None = None,
         raise ConfigError("--episodes-per-worker", episodes_per_worker,
                           "use 0 (never replace a worker) or a positive count")
     out = pathlib.Path(out)
+    check_results_folder(out)
     config = normalized(config)
     specs = enumerate_episodes(config)
     with results_lock(out):
@@ -96,7 +106,9 @@ def run_benchmark(config: BenchConfig, out, *, workers: int | None = None,
 
 def _run(config: BenchConfig, specs, out: pathlib.Path, *, workers, ray_address, use_ray, force,
          retry_errors, progress, episodes_per_worker, worker_memory_mb, on_row) -> BenchSummary:
-    resume = plan_resume(specs, out / EPISODES_FILE, force=force, retry_errors=retry_errors)
+    manifest = check_results_folder(out)
+    resume = plan_resume(specs, out / EPISODES_FILE, force=force, retry_errors=retry_errors,
+                         manifest=manifest)
     if use_ray:
         executor = {"kind": "ray", "address": ray_address, "cores": ray_cores(ray_address),
                     "episodes_per_worker": episodes_per_worker}
@@ -108,16 +120,40 @@ def _run(config: BenchConfig, specs, out: pathlib.Path, *, workers, ray_address,
     settings = scenario_settings(base_scenario(config.scenario_text))
     run = start_manifest(out, config, executor, len(specs), resume, settings,
                          settings_hash(settings))
-    env = data_environment(config)
-    tasks = [spec.task() | {"env": env} for spec in resume.todo]
-    prepare_hands(sorted({task["hand"] for task in tasks}), env)
-    rows = run_ray(tasks, ray_address, episodes_per_worker) if use_ray \
-        else run_local(tasks, workers, episodes_per_worker, worker_memory_mb)
     statuses: Counter = Counter()
     start = time.perf_counter()
     try:
-        with (out / EPISODES_FILE).open("a") as handle, \
-                _progress_bar(len(tasks), resume.done, progress) as bar:
+        _execute(resume.todo, out, run, config, statuses, workers=workers,
+                 ray_address=ray_address, use_ray=use_ray, progress=progress, done=resume.done,
+                 episodes_per_worker=episodes_per_worker, worker_memory_mb=worker_memory_mb,
+                 on_row=on_row)
+    except BaseException as error:
+        run["statuses"] = dict(statuses)
+        outcome = "interrupted" if isinstance(error, KeyboardInterrupt) else \
+            f"error: {' '.join(f'{type(error).__name__}: {error}'.split())[:300]}"
+        with contextlib.suppress(Exception):  # best effort: the disk may be what failed
+            finish_manifest(out, run, outcome)
+        _remove_if_empty(out / EPISODES_FILE)
+        raise
+    run["statuses"] = dict(statuses)
+    finish_manifest(out, run)
+    return BenchSummary(out, len(specs), resume.done, len(resume.todo), dict(statuses),
+                        time.perf_counter() - start, resume.foreign, resume.foreign_example,
+                        run["id"])
+
+
+def _execute(todo, out: pathlib.Path, run: dict, config: BenchConfig, statuses: Counter, *,
+             workers, ray_address, use_ray, progress, done, episodes_per_worker,
+             worker_memory_mb, on_row) -> None:
+    """Run the tasks of `todo` and append their rows as they arrive (counted in `run`)."""
+    env = data_environment(config)
+    tasks = [spec.task() | {"env": env, "run_id": run["id"]} for spec in todo]
+    prepare_hands(sorted({task["hand"] for task in tasks}), env)
+    handle = open_rows(out / EPISODES_FILE)
+    rows = run_ray(tasks, ray_address, episodes_per_worker) if use_ray \
+        else run_local(tasks, workers, episodes_per_worker, worker_memory_mb)
+    try:
+        with handle, _progress_bar(len(tasks), done, progress) as bar:
             for row in rows:
                 append_row(handle, row)
                 statuses[row["status"]] += 1
@@ -128,10 +164,13 @@ def _run(config: BenchConfig, specs, out: pathlib.Path, *, workers, ray_address,
                     on_row(row)
     finally:
         rows.close()  # stops the workers now, also on an exception or Ctrl-C
-    run["statuses"] = dict(statuses)
-    finish_manifest(out, run)
-    return BenchSummary(out, len(specs), resume.done, len(tasks), dict(statuses),
-                        time.perf_counter() - start)
+
+
+def _remove_if_empty(path: pathlib.Path) -> None:
+    """Remove a rows file this run created and could not write a row to (no 0-byte file)."""
+    with contextlib.suppress(OSError):
+        if path.is_file() and path.stat().st_size == 0:
+            path.unlink()
 
 
 def _progress_bar(total: int, done: int, enabled: bool) -> tqdm:

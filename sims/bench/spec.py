@@ -4,10 +4,25 @@
 `max_grasps` grasps of every hand (the dgn_subset, or a folder of coorgrasp
 JSON plans), every method, every offset (0 gives direction 0 only; a nonzero
 offset the 8 directions 0..7 in the reference's order) and every noise scale.
-Each episode has a stable id, `<engine>/<hand>/<method>/<grasp>/off<cm>/dir<i>/
-noise<x>`, a seed derived from the base seed and that id, and a config hash of
-everything else that affects its result (the shared scenario settings and the
-plan), so a rerun knows which rows it may keep.
+
+What keys an episode (a row is reused by a rerun only if all of these agree, else
+the rerun refuses, or reruns it with --force):
+
+    id            `<engine>/<hand>/<method>/<grasp>/off<cm>/dir<i>/noise<x>`: BenchConfig's
+                  engines, hands, methods, the grasp's label (dgn<index> or the plan
+                  file's stem), offsets (and the direction), noise
+    config_hash   the shared scenario settings (everything of `scenario_text` over the
+                  Defaults scenario but the per-episode fields, EPISODE_FIELDS: sensing,
+                  scene, execution, station, mujoco, controller, evaluation) and the plan's
+                  content (not where its mesh folder lives, not its planner meta)
+    seed          the episode's seed, from BenchConfig.seed and the id (the row's `seed`)
+    engine        the installed version of the episode's engine (the row's `engine_version`)
+
+Not keys: `max_grasps` (which grasps, not how one runs), `dgn_root` and the data roots
+(where the data lives: the plan's content is hashed, the object meshes and hand models
+it names are data, as is a hand-spec YAML's content), and the code and floating-point
+environment (each row records its `commit`, `dirty` flag and `fp_env`: compare rows of
+one commit, engine version and BLAS kernel; a code change is measured into a fresh --out).
 """
 
 from __future__ import annotations
@@ -222,7 +237,14 @@ def grasp_sets(config: BenchConfig) -> dict[str, list[tuple[str, dict]]]:
                 raise ConfigError("--hands", hand, str(error)) from None
             out[hand] = [(f"dgn{i:02d}", plan_to_json(g)) for i, g in enumerate(grasps)]
     else:
+        from coorgrasp_drake.sims.bench.store import is_results_folder  # store imports spec
+
         folder = pathlib.Path(config.grasps).resolve()
+        if folder.is_dir() and is_results_folder(folder):
+            raise ConfigError("--grasps", config.grasps, "it is a results folder of `coorgrasp "
+                              "bench` (episodes.jsonl, manifest.json), not a folder of plans: "
+                              "give the folder `coorgrasp plan --out` wrote (or move the "
+                              "results files out of it)")
         files = sorted(folder.glob("*.json")) if folder.is_dir() else []
         if not files:
             raise ConfigError("--grasps", config.grasps,
