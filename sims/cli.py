@@ -50,7 +50,12 @@ from coorgrasp_drake.sims.bench import (
     split_list,
 )
 from coorgrasp_drake.sims.bench.executors import EPISODES_PER_WORKER, WORKER_MEMORY_MB
-from coorgrasp_drake.sims.bench.store import read_rows, resume_counts
+from coorgrasp_drake.sims.bench.store import (
+    check_results_folder,
+    foreign_rows,
+    read_rows,
+    resume_counts,
+)
 from coorgrasp_drake.sims.engines.registry import ENGINES
 from coorgrasp_drake.sims.episode import run_episode
 from coorgrasp_drake.sims.episode_result import ERROR, SUCCESS, EpisodeResult
@@ -370,10 +375,12 @@ def bench(args) -> int:
     specs = enumerate_episodes(config)
     episodes = args.out / EPISODES_FILE
     if args.dry_run:
-        done, stale = resume_counts(specs, episodes)
+        foreign = foreign_rows(read_rows(episodes), check_results_folder(args.out))
+        done, stale = resume_counts(specs, episodes, retry_errors=args.retry_errors)
         print(f"{len(specs)} episodes, {done} already in {episodes}, {len(specs) - done} to run"
               + (f" ({stale} of them ran with other settings: --force to rerun them, or "
                  "another --out)" if stale else ""))
+        _note_foreign(len(foreign), foreign[0]["id"] if foreign else "", episodes)
         return EXIT_OK
     try:
         summary = run_benchmark(config, args.out, workers=args.workers, ray_address=args.ray,
@@ -388,6 +395,7 @@ def bench(args) -> int:
     counts = ", ".join(f"{n} {status}" for status, n in sorted(summary.statuses.items()))
     print(f"{summary.ran} episodes run in {summary.elapsed_s:.1f} s ({counts or 'none'}), "
           f"{summary.skipped} already done -> {episodes}")
+    _note_foreign(summary.foreign, summary.foreign_example, episodes)
     wanted = {spec.id for spec in specs}
     errors = [row for row in read_rows(episodes) if row.get("id") in wanted
               and row.get("status") == ERROR]
@@ -399,6 +407,14 @@ def bench(args) -> int:
               f"coorgrasp report {args.out}); rerun them with --retry-errors", file=sys.stderr)
     print(f"tables: coorgrasp report {args.out}")
     return EXIT_NOT_ALL_WELL if errors else EXIT_OK
+
+
+def _note_foreign(count: int, example: str, episodes: pathlib.Path) -> None:
+    """Say that rows no run of the manifest wrote are in the file (kept, counted if they match)."""
+    if count:
+        print(f"note: {count} rows of {episodes} were not written by a run its manifest.json "
+              f"records (e.g. {example}: copied in?); they are kept and count as done when "
+              "their hash, seed and engine version match", file=sys.stderr)
 
 
 def report(args) -> int:

@@ -118,22 +118,30 @@ def error_result(task: dict, message: str, wall_s: float = 0.0) -> EpisodeResult
 
 
 def bench_row(task: dict, result: EpisodeResult, worker_s: float) -> dict:
-    """The JSONL row: EpisodeResult.row() plus id, hash, grasp label, object and worker data."""
+    """The JSONL row: EpisodeResult.row() plus id, hash, grasp label, object, worker data and
+    provenance (this process's commit, dirty flag, package and engine version, fp_env; the
+    manifest run `run_id` that asked for it)."""
+    from coorgrasp_drake.sims.bench.provenance import row_provenance  # once per process
+
     row = {"id": task["id"], "config_hash": task["config_hash"],
            "settings_hash": task["settings_hash"], "grasp": task["grasp"],
            "object": task["plan"].get("object", {}).get("name", "")}
     row.update(result.row())
+    provenance = row_provenance(task["engine"])
+    row["engine_version"] = row.get("engine_version") or provenance.pop("engine_version")
+    provenance.pop("engine_version", None)
     row.update(
         worker_s=worker_s,
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # Linux: KiB
-        worker_pid=os.getpid(), worker_host=platform.node(), finished_unix=time.time())
+        worker_pid=os.getpid(), worker_host=platform.node(), finished_unix=time.time(),
+        run_id=task.get("run_id"), **provenance)
     return json_safe(row)
 
 
 def crash_row(task: dict, message: str) -> dict:
     """The row of an episode whose worker died (segfault, out of memory, lost Ray node)."""
     return bench_row(task, error_result(task, message), 0.0) | {
-        "worker_pid": None, "worker_host": None, "peak_rss_mb": None}
+        "worker_pid": None, "worker_host": None, "peak_rss_mb": None, "fp_env": None}
 
 
 def run_task(task: dict) -> dict:
