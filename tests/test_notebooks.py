@@ -1,4 +1,12 @@
-"""Notebooks: outputs cleared (default tier) and executed as scripts (notebook tier)."""
+"""Notebooks: committed with outputs cleared, and each executed as a user runs it.
+
+`jupyter nbconvert --to notebook --execute` started in the checkout's notebooks/ folder
+(the kernel's working directory), with $MENAGERIE_ROOT and $COORGRASP_DGN_ROOT unset:
+the notebooks must find the local data by the package's data rule from there, as a
+kernel started in notebooks/ does. Headless matplotlib; COORGRASP_NOTEBOOK_TEST makes
+the notebooks skip Meshcat and plt.show(). The executed copy is written to a temporary
+folder; the committed notebooks are not touched.
+"""
 
 import json
 import os
@@ -8,16 +16,18 @@ import sys
 
 import pytest
 
-NOTEBOOKS = sorted((pathlib.Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+from coorgrasp_drake.data_paths import DGN_ROOT_VARIABLE, MENAGERIE_VARIABLE
 
-
-def code_of(path: pathlib.Path) -> str:
-    cells = json.loads(path.read_text())["cells"]
-    return "\n\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+NOTEBOOK_DIR = pathlib.Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
+# These load the Allegro hand (Menagerie) and a dgn_subset grasp.
+NEEDS_DATA = {"03_tactile_and_balance.ipynb", "04_drake_vs_mujoco.ipynb"}
+DATA_VARIABLES = (MENAGERIE_VARIABLE, DGN_ROOT_VARIABLE)
 
 
 def test_there_are_notebooks():
     assert NOTEBOOKS
+    assert NEEDS_DATA.issubset(path.name for path in NOTEBOOKS)
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
@@ -27,13 +37,16 @@ def test_notebook_outputs_are_cleared(path):
             assert not cell["outputs"] and cell["execution_count"] is None, path.name
 
 
-@pytest.mark.notebook
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs(path, tmp_path):
-    script = tmp_path / f"{path.stem}.py"
-    script.write_text(code_of(path))
-    env = {**os.environ, "COORGRASP_NOTEBOOK_TEST": "1", "MPLBACKEND": "Agg"}
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                          env=env, timeout=600, cwd=tmp_path)
+def test_notebook_runs_with_nbconvert_from_the_notebooks_folder(path, tmp_path):
+    # conftest exports the data the rule finds from the checkout: none there, none here either
+    if path.name in NEEDS_DATA and not all(os.environ.get(name) for name in DATA_VARIABLES):
+        pytest.skip("needs Menagerie and the dgn_subset (shared/ beside the checkout)")
+    env = {name: value for name, value in os.environ.items() if name not in DATA_VARIABLES}
+    env.update(MPLBACKEND="Agg", COORGRASP_NOTEBOOK_TEST="1")
+    command = [sys.executable, "-m", "jupyter", "nbconvert", "--to", "notebook", "--execute",
+               "--output-dir", str(tmp_path), "--output", path.name, path.name]
+    done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=600,
+                          cwd=NOTEBOOK_DIR)
     if done.returncode:
-        pytest.fail(f"{path.name} failed:\n{done.stdout[-2000:]}\n{done.stderr[-4000:]}")
+        pytest.fail(f"{path.name} failed:\n{done.stdout[-2000:]}\n{done.stderr[-6000:]}")
