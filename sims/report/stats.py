@@ -29,7 +29,7 @@ import numpy as np
 
 from coorgrasp_drake.controllers.registry import TABLE_ORDER
 from coorgrasp_drake.data_paths import DGN_HANDS
-from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
 from coorgrasp_drake.sims.bench import store
 from coorgrasp_drake.sims.bench.store import EPISODES_FILE, MANIFEST_FILE, read_rows
 from coorgrasp_drake.sims.episode_result import DEGRADED, FAILURE, STATUSES, SUCCESS
@@ -54,10 +54,10 @@ def load_results(results: pathlib.Path) -> tuple[list[dict], dict]:
     unreadable, then with MANIFEST_PROBLEM saying why)."""
     results = pathlib.Path(results)
     path = results / EPISODES_FILE
-    if not path.is_file() and (results / GZIPPED_EPISODES).is_file():
-        raw = _read_gzipped_rows(results / GZIPPED_EPISODES)
-    elif path.is_file():
+    if path.exists():
         raw = _read(path)
+    elif (results / GZIPPED_EPISODES).is_file():
+        raw = _read_gzipped_rows(results / GZIPPED_EPISODES)
     else:
         raise InvalidInput(f"{path} not found: give the --out folder of a `coorgrasp bench` run")
     by_id = {}
@@ -70,7 +70,7 @@ def load_results(results: pathlib.Path) -> tuple[list[dict], dict]:
 
 
 def _read(path: pathlib.Path) -> list:
-    """read_rows, with an unreadable file (permission, bad bytes) as InvalidInput."""
+    """read_rows (which checks each row), with a read fault or bad bytes as InvalidInput."""
     try:
         return read_rows(path)
     except (OSError, UnicodeDecodeError) as error:
@@ -90,7 +90,7 @@ def _read_gzipped_rows(path: pathlib.Path) -> list:
                                "or give another results folder") from None
         try:
             return _read(plain)
-        except InvalidInput as error:
+        except CoorgraspError as error:  # named after the committed file, not the temporary
             raise InvalidInput(str(error).replace(str(plain), str(path))) from None
 
 
@@ -160,10 +160,13 @@ def load_manifest(path: pathlib.Path) -> dict:
         runs = [run for run in out["runs"] if isinstance(run, dict)]
         if len(runs) != len(out["runs"]):
             dropped.append("runs entries")
+        if any(not isinstance(run.get("executor"), dict | None) for run in runs):
+            dropped.append("runs executor")
         out["runs"] = [{**run, "executor": run.get("executor")
                         if isinstance(run.get("executor"), dict) else None} for run in runs]
     if isinstance(out.get("versions"), dict) and not isinstance(out["versions"].get("git"),
                                                                    dict | None):
+        dropped.append("versions git")
         out["versions"] = {**out["versions"], "git": None}
     if dropped:
         out[MANIFEST_PROBLEM] = "malformed " + ", ".join(dropped)
