@@ -263,3 +263,26 @@ def test_committed_gzipped_rows_are_read_as_they_are(tmp_path, capsys, monkeypat
     (plain / "report.md").mkdir()  # a folder where the report should go
     code, err = run_report(plain, capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and "report.md" in err
+
+
+def test_the_header_says_which_code_made_the_rows_and_warns_when_it_differs(tmp_path):
+    fp_env = {"blas": "openblas", "kernel": "Haswell", "OPENBLAS_CORETYPE": None}
+    rows = [{**r, "commit": "a" * 40, "dirty": False, "engine_version": "1.51.1",
+             "fp_env": fp_env} for r in _good_rows() if r["engine"] == "drake"]
+    rows[0] = {**rows[0], "commit": "b" * 40, "dirty": True,
+               "fp_env": {**fp_env, "kernel": "SkylakeX", "OPENBLAS_CORETYPE": "SkylakeX"}}
+    run = {"id": "20261224T130501Z-1", "versions": {"drake": "1.51.1", "git": {"commit": "a" * 40}},
+           "machine": {"cpu_count": 2}, "config": {"seed": 0}, "executor": {"kind": "local"}}
+    folder = write(tmp_path / "r", rows, json.dumps({"format": "coorgrasp-bench/1",
+                                                      "runs": [run, {**run, "id": "r2"}]}))
+    write_report(folder)
+    header = (folder / "report.md").read_text().split("## Table II")[0]
+    assert f"commit: {'a' * 10} x {len(rows) - 1}, {'b' * 10}, modified x 1" in header
+    assert (f"openblas Haswell x {len(rows) - 1}, openblas SkylakeX (OPENBLAS_CORETYPE=SkylakeX) "
+            "x 1") in header
+    assert "the rows differ in commit and BLAS kernel" in header
+    assert 'Runs 20261224T130501Z-1, r2: coorgrasp-drake None (git aaaaaaaaaa)' in header
+    assert 'Config: `{"seed": 0}`' in header
+    write_report(write(tmp_path / "old", _good_rows()))
+    header = (tmp_path / "old" / "report.md").read_text().split("## Table II")[0]
+    assert "commit: not recorded" in header and "Warning" not in header

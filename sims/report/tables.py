@@ -202,25 +202,91 @@ def throughput_tables(data: dict) -> list[str]:
     return out + [""]
 
 
+def provenance_lines(rows: Sequence[dict]) -> list[str]:
+    """What made the rows, from the rows: commits (modified tree marked), engine versions and
+    BLAS kernels (fp_env), each with its row count, and a warning when they differ."""
+    def kernel(row: dict) -> str | None:
+        env = row.get("fp_env") if isinstance(row.get("fp_env"), dict) else {}
+        if not env:
+            return None
+        core = env.get("OPENBLAS_CORETYPE")
+        return f"{env.get('blas') or '?'} {env.get('kernel') or '?'}" + (
+            f" (OPENBLAS_CORETYPE={core})" if core else "")
+
+    def commit(row: dict) -> str | None:
+        if not row.get("commit"):
+            return None
+        return str(row["commit"])[:10] + (", modified" if row.get("dirty") else "")
+
+    parts = {
+        "commit": Counter(commit(row) for row in rows),
+        "engine": Counter(f"{row['engine']} {row['engine_version']}" if row.get(
+            "engine_version") else None for row in rows),
+        "BLAS kernel": Counter(kernel(row) for row in rows),
+    }
+    texts, mixed = [], []
+    for name, counts in parts.items():
+        known = [(value, n) for value, n in counts.most_common() if value is not None]
+        unknown = counts.get(None, 0)
+        if not known:
+            texts.append(f"{name}: not recorded")
+            continue
+        texts.append(f"{name}: " + ", ".join(f"{value} x {n}" for value, n in known)
+                     + (f", not recorded x {unknown}" if unknown else ""))
+        engines = {value.split(" ")[0] for value, _ in known} if name == "engine" else None
+        if len(known) > (len(engines) if engines else 1):
+            mixed.append(name)
+    out = ["", "Rows made by (from the rows): " + "; ".join(texts) + "."]
+    if mixed:
+        out += ["", f"**Warning: the rows differ in {' and '.join(mixed)}**: rows compare only "
+                "when their commit, engine version and BLAS kernel agree."]
+    return out
+
+
+def _versions_line(versions: dict, machine) -> str:
+    machine = machine if isinstance(machine, dict) else {}
+    git = versions.get("git") if isinstance(versions.get("git"), dict) else {}
+    return (f"coorgrasp-drake {versions.get('coorgrasp-drake')} (git "
+            f"{str(git.get('commit') or '?')[:10]}{', modified' if git.get('dirty') else ''}), "
+            f"drake {versions.get('drake')}, mujoco {versions.get('mujoco')}, "
+            f"numpy {versions.get('numpy')}, Python {versions.get('python')}; "
+            f"{machine.get('platform')}, {machine.get('cpu_count')} CPUs.")
+
+
+def manifest_lines(manifest: dict) -> list[str]:
+    """Versions, machine and config: the manifest's top level (older manifests), or per run
+    (one line per distinct run setup, with its run ids)."""
+    out = []
+    versions = manifest.get("versions")
+    if isinstance(versions, dict) and versions:
+        out += ["", _versions_line(versions, manifest.get("machine"))]
+    if manifest.get("config"):
+        out += ["", f"Config: `{json.dumps(manifest['config'])}`"]
+    setups: dict[str, list] = {}
+    for run in manifest.get("runs") or []:
+        if isinstance(run.get("versions"), dict) or run.get("config"):
+            text = []
+            if isinstance(run.get("versions"), dict):
+                text.append(_versions_line(run["versions"], run.get("machine")))
+            if run.get("config"):
+                text.append(f"Config: `{json.dumps(run['config'])}`")
+            setups.setdefault(" ".join(text), []).append(str(run.get("id") or run.get("start")))
+    for text, ids in setups.items():
+        shown = ", ".join(ids[:3]) + (f" and {len(ids) - 3} more" if len(ids) > 3 else "")
+        out += ["", f"Run{'s' if len(ids) > 1 else ''} {shown}: {text}"]
+    return out
+
+
 def report_header(rows: Sequence[dict], manifest: dict, results: pathlib.Path) -> list[str]:
     statuses = Counter(row["status"] for row in rows)
-    versions = manifest.get("versions", {})
-    machine = manifest.get("machine", {})
     out = [f"# Benchmark report: `{results.resolve().name}`", "",
            f"{len(rows)} episodes: " + ", ".join(f"{n} {s}" for s, n in sorted(statuses.items()))
            + "."]
-    if versions:
-        git = versions.get("git") or {}
-        out += ["", f"coorgrasp-drake {versions.get('coorgrasp-drake')} (git "
-                f"{str(git.get('commit') or '?')[:10]}{', modified' if git.get('dirty') else ''}), "
-                f"drake {versions.get('drake')}, mujoco {versions.get('mujoco')}, "
-                f"numpy {versions.get('numpy')}, Python {versions.get('python')}; "
-                f"{machine.get('platform')}, {machine.get('cpu_count')} CPUs."]
-    if manifest.get("config"):
-        out += ["", f"Config: `{json.dumps(manifest['config'])}`"]
+    out += manifest_lines(manifest)
     if manifest.get(MANIFEST_PROBLEM):
         out += ["", f"manifest.json is {manifest[MANIFEST_PROBLEM]}: ignored (the tables need "
                 "only the rows)."]
+    out += provenance_lines(rows)
     settings = Counter(row.get("settings_hash") for row in rows)
     if len(settings) > 1:
         out += ["", f"**Warning: the rows come from {len(settings)} different scenario settings** "
