@@ -218,10 +218,21 @@ def test_the_runner_imports_ray_only_when_asked(tmp_path):
 
 
 # -- the results file and resume ----------------------------------------------------------------
+def spec_row(spec, status="success") -> dict:
+    """A row as a worker writes it for `spec` (the fields the results store checks)."""
+    from coorgrasp_drake.sims.bench.store import engine_version
+
+    return {"id": spec.id, "config_hash": spec.config_hash, "settings_hash": spec.settings_hash,
+            "grasp": spec.grasp, "name": spec.grasp, "engine": spec.engine, "hand": spec.hand,
+            "method": spec.method, "offset": spec.offset, "direction": spec.direction,
+            "noise": spec.noise, "seed": spec.seed, "status": status,
+            "engine_version": engine_version(spec.engine)}
+
+
 def test_resume_drops_a_truncated_line_and_refuses_other_settings(plan_dir, tmp_path):
     specs = enumerate_episodes(config(plan_dir))
     path = tmp_path / "episodes.jsonl"
-    rows = [{"id": s.id, "config_hash": s.config_hash, "status": "success"} for s in specs[:2]]
+    rows = [spec_row(s) for s in specs[:2]]
     path.write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"id": "drake/buil')
     assert read_rows(path) == rows
     plan = plan_resume(specs, path)
@@ -233,8 +244,7 @@ def test_resume_drops_a_truncated_line_and_refuses_other_settings(plan_dir, tmp_
         plan_resume(other, path)
     forced = plan_resume(other, path, force=True)
     assert forced.dropped == 2 and len(forced.todo) == 3 and read_rows(path) == []
-    path.write_text(json.dumps({"id": specs[0].id, "config_hash": specs[0].config_hash,
-                                "status": "error"}) + "\n")
+    path.write_text(json.dumps(spec_row(specs[0], "error")) + "\n")
     assert len(plan_resume(specs, path).todo) == 2
     assert len(plan_resume(specs, path, retry_errors=True).todo) == 3
     path.write_text("not json\n")
@@ -289,8 +299,8 @@ def test_a_killed_benchmark_resumes_with_every_episode_exactly_once(plan_dir, tm
     manifest = json.loads((out / "manifest.json").read_text())
     assert [run["end"] is None for run in manifest["runs"]] == [True, False]
     assert manifest["runs"][1]["episodes_already_done"] == len(killed)
-    assert manifest["versions"]["drake"] and manifest["machine"]["cpu_count"]
-    assert manifest["seeds"]["base"] == 0
+    assert manifest["runs"][1]["versions"]["drake"] and manifest["runs"][1]["machine"]["cpu_count"]
+    assert manifest["runs"][1]["config"]["seed"] == 0 and "episode_seed" in manifest["hashes"]
 
 
 # -- reports ------------------------------------------------------------------------------------
