@@ -14,19 +14,34 @@ Load with `load_controller_config(filename=..., data=..., child_name=...)`;
 unknown keys are rejected with the offending name (pydrake's yaml_load_typed).
 """
 
-import copy
 import dataclasses as dc
 from importlib import resources
-
-import yaml
-from pydrake.common.yaml import yaml_load_typed
 
 from coorgrasp_drake.conic_qp import FRICTION_CONES
 from coorgrasp_drake.drake_program import SOLVERS
 from coorgrasp_drake.exceptions import ConfigError
 from coorgrasp_drake.kinematics import QD_JACOBIAN_FORMS
+from coorgrasp_drake.yaml_input import (
+    brief,
+    check_finite,
+    load_typed_document,
+    read_user_yaml,
+    read_user_yaml_file,
+    schema_fields,
+)
 
 FAILURE_POLICIES = ("apply_candidate", "hold", "fail_episode")
+# (exclusive low, high) of the fields that set an episode's length: the control rate (Hz),
+# the path durations (s) and the factors of the path length the phases may run (a minute of
+# path at 10 Hz is 600 ticks; the paper's path is 4 s).
+LIMITS = {
+    "path.control_rate": (0.0, 1000.0),
+    "path.approach_duration": (0.0, 60.0),
+    "path.grasp_duration": (0.0, 60.0),
+    "phase.max_duration_factor": (0.0, 10.0),
+    "baselines.feedback_duration_factor": (0.0, 10.0),
+    "baselines.independent_duration_factor": (0.0, 10.0),
+}
 FORCE_SCHEDULES = ("reference", "paper")
 TANGENTIAL_MODELS = ("soft", "hard")
 
@@ -150,11 +165,17 @@ class ControllerConfig:
     baselines: BaselineConfig = dc.field(default_factory=BaselineConfig)
 
     def validate(self) -> "ControllerConfig":
-        """Raise ConfigError naming the first bad field; return self."""
-        _positive(self, "path.control_rate", "path.approach_duration", "path.grasp_duration",
-                  "phase.balance_mu", "grasp.friction_mu", "contact_model.object_stiffness",
-                  "contact_model.kp_clip", "phase.max_duration_factor",
-                  "baselines.feedback_duration_factor", "baselines.independent_duration_factor")
+        """Raise ConfigError naming the first bad field; return self.
+
+        Every number must be finite; the rate and the durations are bounded (`LIMITS`) so
+        that an episode's ticks stay bounded.
+        """
+        for name, (low, high) in LIMITS.items():
+            check_finite(name, _get(self, name), low, high, low_open=True,
+                         fix="bounded so that an episode's ticks stay bounded")
+        _positive(self, "phase.balance_mu", "grasp.friction_mu",
+                  "contact_model.object_stiffness", "contact_model.kp_clip",
+                  "contact_model.condition_limit")
         _non_negative(self, "path.pregrasp_extrapolation", "phase.balance_threshold",
                       "phase.approach_force", "phase.final_force_margin",
                       "approach.guide_weight", "approach.tangential_motion_weight",
@@ -175,12 +196,17 @@ class ControllerConfig:
         _choice(self, "solver.friction_cone", FRICTION_CONES)
         _choice(self, "solver.name", SOLVERS)
         _choice(self, "phase.balance_solver", ("", *SOLVERS))
-        if len(self.approach.palm_weights) != 6 or min(self.approach.palm_weights) < 0:
-            raise ConfigError("approach.palm_weights", self.approach.palm_weights,
+        weights = self.approach.palm_weights
+        if not isinstance(weights, (list, tuple)) or len(weights) != 6:
+            raise ConfigError("approach.palm_weights", brief(weights),
                               "give 6 non-negative weights for [x, y, z, rx, ry, rz]")
-        if self.solver.pyramid_faces < 3:
-            raise ConfigError("solver.pyramid_faces", self.solver.pyramid_faces,
-                              "a pyramid needs at least 3 faces")
+        for index, weight in enumerate(weights):
+            check_finite(f"approach.palm_weights[{index}]", weight, 0.0,
+                         fix="a weight of the palm error [x, y, z, rx, ry, rz]")
+        if not (isinstance(self.solver.pyramid_faces, int)
+                and 3 <= self.solver.pyramid_faces <= 64):
+            raise ConfigError("solver.pyramid_faces", brief(self.solver.pyramid_faces),
+                              "a pyramid needs 3 to 64 faces (default 4)")
         return self
 
     @property
@@ -197,78 +223,62 @@ def _get(config, dotted: str):
 
 def _positive(config, *fields):
     for name in fields:
-        value = _get(config, name)
-        if not (isinstance(value, (int, float)) and value > 0):
-            raise ConfigError(name, value, "must be a number > 0")
+        check_finite(name, _get(config, name), 0.0, low_open=True)
 
 
 def _non_negative(config, *fields):
     for name in fields:
-        value = _get(config, name)
-        if not (isinstance(value, (int, float)) and value >= 0):
-            raise ConfigError(name, value, "must be a number >= 0")
+        check_finite(name, _get(config, name), 0.0)
 
 
 def _choice(config, name, valid):
     value = _get(config, name)
-    if value not in valid:
-        raise ConfigError(name, value, f"choose one of {', '.join(valid)}")
+    if not isinstance(value, str) or value not in valid:
+        raise ConfigError(name, brief(value), f"choose one of {', '.join(valid)}")
 
 
 def check_yaml_keys(schema, mapping, prefix: str = "") -> None:
     """Raise ConfigError naming the dotted path of the first key `schema` does not have."""
     if not isinstance(mapping, dict):
         return
-    fields = _schema_fields(schema)
+    fields = schema_fields(schema)
     for key, value in mapping.items():
         path = f"{prefix}{key}"
         if key not in fields:
-            raise ConfigError(path, value, f"unknown key; valid keys here: {', '.join(fields)}")
-        if _schema_fields(fields[key]):
+            raise ConfigError(path, brief(value),
+                              f"unknown key; valid keys here: {', '.join(fields)}")
+        if schema_fields(fields[key]):
             check_yaml_keys(fields[key], value, path + ".")
 
 
-def _schema_fields(schema) -> dict:
-    """Field name -> type of a dataclass or of a pydrake config struct (its __fields__)."""
-    if dc.is_dataclass(schema):
-        return {f.name: f.type for f in dc.fields(schema)}
-    return {f.name: f.type for f in getattr(schema, "__fields__", ())}
-
-
-def read_yaml_mapping(*, filename=None, data=None) -> dict:
-    """The YAML mapping of a file or a string; ConfigError with the line if it is not one."""
+def read_yaml_mapping(*, filename=None, data=None, where: str = "") -> dict:
+    """The YAML mapping of a file or a string (`read_user_yaml`: no tags, a bounded size);
+    ConfigError with the line if it is not one."""
     if data is None:
-        with open(filename) as stream:
-            data = stream.read()
-    text = data
-    try:
-        document = yaml.safe_load(text) or {}
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(error, "problem", None) or type(error).__name__
-        raise ConfigError(filename or "yaml data", text if len(text) < 80 else text[:77] + "...",
-                          f"not valid YAML: {problem}{where}") from None
+        document = read_user_yaml_file(filename)
+    else:
+        document = read_user_yaml(data, where or str(filename or "yaml data"))
+    if document is None:
+        return {}
     if not isinstance(document, dict):
-        raise ConfigError(filename or "yaml data", text, "give a YAML mapping, e.g. "
-                          "'{station: {plant: {time_step: 0.002}}}'")
+        raise ConfigError(where or str(filename or "yaml data"), brief(document),
+                          "give a YAML mapping, e.g. '{station: {plant: {time_step: 0.002}}}'")
     return document
 
 
-def load_typed_yaml(schema, *, filename=None, data=None, child_name=None, defaults=None):
-    """A dataclass from YAML via pydrake, with errors that name the bad key."""
-    document = read_yaml_mapping(filename=filename, data=data)
+def load_typed_yaml(schema, *, filename=None, data=None, child_name=None, defaults=None,
+                    where: str = ""):
+    """A dataclass from YAML via pydrake, with errors that name the bad key or value (every
+    key and value type is checked first, `check_document`) and `where` the YAML came from
+    (default: the file name)."""
+    where = where or (str(filename) if filename else "")
+    document = read_yaml_mapping(filename=filename, data=data, where=where)
     if child_name is not None:
         if child_name not in document:
-            raise ConfigError(child_name, None,
-                              f"no such entry; choose one of {', '.join(document)}")
+            raise ConfigError(str(child_name), None,
+                              f"no such entry; choose one of {', '.join(map(str, document))}")
         document = document[child_name] or {}
-    check_yaml_keys(schema, document)
-    try:
-        base = copy.deepcopy(defaults) if defaults is not None else schema()
-        return yaml_load_typed(schema=schema, data=yaml.safe_dump(document), defaults=base)
-    except (RuntimeError, ValueError, TypeError) as error:
-        raise ConfigError(filename or "yaml data", child_name, str(error)) from error
+    return load_typed_document(schema, document, where, defaults)
 
 
 def load_controller_config(

@@ -9,7 +9,8 @@ and 3.3). Specs ship as `models/hands/<name>.yaml`; a new hand needs only an
 MJCF and one such file, passed to `load_hand_spec` by path.
 
 This module does not use `from __future__ import annotations`: pydrake's
-`yaml_load_typed` reads the real type annotations of these dataclasses.
+`yaml_load_typed` reads the real type annotations of these dataclasses. Spec files are read
+with `coorgrasp_drake.yaml_input` (no tags, bounded aliases; every key and type checked).
 """
 
 import dataclasses as dc
@@ -18,10 +19,9 @@ import os
 import pathlib
 from importlib import resources
 
-from pydrake.common.yaml import yaml_load_typed
-
 from coorgrasp_drake.data_paths import expand_data_path
 from coorgrasp_drake.exceptions import ConfigError, UnknownName
+from coorgrasp_drake.yaml_input import YamlInputError, load_typed_document, read_user_yaml_file
 
 SENSING_MODES = ("all_links", "fingertips", "custom")
 
@@ -170,11 +170,11 @@ def load_hand_spec(name_or_path: "str | os.PathLike[str]") -> HandSpec:
     if not path.is_file():
         raise ConfigError("hand spec file", str(path), "no such file; pass an existing "
                           f"YAML file or one of the shipped names {list(hand_names())}")
-    try:
-        spec = yaml_load_typed(schema=HandSpec, filename=str(path))
-    except RuntimeError as e:
-        raise ConfigError("hand spec file", str(path), f"{e}; see models/hands/*.yaml "
-                          "for the schema") from e
+    document = read_user_yaml_file(path)
+    if document is not None and not isinstance(document, dict):
+        raise YamlInputError(str(path), "hand spec", document, "give a YAML mapping of HandSpec "
+                             "fields; see models/hands/*.yaml")
+    spec = load_typed_document(HandSpec, document, str(path))
     if not spec.name:
         spec.name = path.stem
     if spec.mjcf:

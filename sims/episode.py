@@ -22,7 +22,7 @@ from coorgrasp_drake.contact import Contact
 from coorgrasp_drake.controllers.registry import canonical_method
 from coorgrasp_drake.exceptions import InvalidInput, SolverFailure
 from coorgrasp_drake.models import AssembledHand, assemble_hand
-from coorgrasp_drake.plan_io import PlannedGrasp
+from coorgrasp_drake.plan_io import PlannedGrasp, check_plan_against_hand
 from coorgrasp_drake.sims.engines.base import Engine, TickRecord
 from coorgrasp_drake.sims.engines.registry import engine_class
 from coorgrasp_drake.sims.episode_result import DEGRADED, ERROR, INVALID, EpisodeResult
@@ -33,9 +33,11 @@ from coorgrasp_drake.wrench import normalized_wrench
 
 
 def check_plan_fits(grasp: PlannedGrasp, hand: AssembledHand) -> None:
-    """Raise InvalidInput unless the plan gives a value for every joint of the hand."""
+    """Raise InvalidInput unless the plan gives a value for every joint of the hand, within
+    its limits, for an object on the table and within reach (`check_plan_against_hand`)."""
     missing = [j for j in hand.joint_names if j not in grasp.plan.joint_names]
     if not missing:
+        check_plan_against_hand(grasp, hand)
         return
     if grasp.hand and grasp.hand != hand.name:
         raise InvalidInput(f"plan {grasp.name!r} was planned for hand {grasp.hand!r}, not "

@@ -39,6 +39,14 @@ from coorgrasp_drake.models.scene import ObjectContact
 from coorgrasp_drake.sims.engines.registry import ENGINES
 from coorgrasp_drake.sims.units import MAX_OFFSET
 from coorgrasp_drake.systems.control_clock import DEFAULT_STAGE_SPACING
+from coorgrasp_drake.yaml_input import brief, check_finite, read_user_text, read_user_yaml
+
+# Engine time steps, s: below 0.1 ms an episode takes millions of steps (minutes to hours of
+# wall time), above 50 ms the contact dynamics of a hand is not resolved at all.
+TIME_STEP_RANGE = (1e-4, 0.05)
+# Longest simulated episode, s: the path (approach + grasp) times the largest factor a phase
+# may run it, plus the lift and its hold (the paper's episode: about 10 s).
+MAX_EPISODE_S = 600.0
 
 # Drake's contact models (MultibodyPlantConfig.contact_model) the station supports: a
 # compliant hydroelastic object (hand and table rigid), or point contact everywhere.
@@ -73,14 +81,13 @@ class SceneConfig:
     friction: FrictionConfig = dc.field(default_factory=FrictionConfig)
 
     def validate(self) -> "SceneConfig":
-        for field, value in (("gravity", self.gravity), ("object_mass", self.object_mass)):
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"scene.{field}", value, "must be finite and > 0")
+        check_finite("scene.gravity", self.gravity, 0.0, 100.0, low_open=True, fix="m/s^2")
+        check_finite("scene.object_mass", self.object_mass, 0.0, 100.0, low_open=True,
+                     fix="kg")
         f = self.friction
-        for field in ("hand_object", "object_table", "torsional", "rolling"):
-            value = getattr(f, field)
-            if not (math.isfinite(value) and value >= 0):
-                raise ConfigError(f"scene.friction.{field}", value, "must be finite and >= 0")
+        for field, high in (("hand_object", 10.0), ("object_table", 10.0), ("torsional", 1.0),
+                            ("rolling", 1.0)):
+            check_finite(f"scene.friction.{field}", getattr(f, field), 0.0, high)
         if f.hand_object >= 2 * f.object_table:
             raise ConfigError("scene.friction.hand_object", f.hand_object,
                               "Drake's combination 2ab/(a+b) cannot exceed twice the "
@@ -140,9 +147,15 @@ class StationConfig:
         return self.plant.contact_model != "point"
 
     def validate(self) -> "StationConfig":
-        if not self.plant.time_step > 0:
-            raise ConfigError("station.plant.time_step", self.plant.time_step,
-                              "must be > 0 s (a discrete plant)")
+        check_finite("station.plant.time_step", self.plant.time_step, *TIME_STEP_RANGE,
+                     fix="s, a discrete plant (default 0.005)")
+        for field in ("penetration_allowance", "stiction_tolerance"):
+            check_finite(f"station.plant.{field}", getattr(self.plant, field), 0.0,
+                         low_open=True)
+        check_finite("station.plant.sap_near_rigid_threshold",
+                     self.plant.sap_near_rigid_threshold, 0.0)
+        check_finite("station.robot_resolution_hint", self.robot_resolution_hint, 0.0, 0.1,
+                     low_open=True, fix="m (default 0.004)")
         if self.plant.contact_model not in CONTACT_MODELS:
             raise ConfigError("station.plant.contact_model", self.plant.contact_model,
                               f"choose one of {', '.join(CONTACT_MODELS)}")
@@ -150,9 +163,10 @@ class StationConfig:
             raise ConfigError("station.plant.discrete_contact_approximation",
                               self.plant.discrete_contact_approximation,
                               f"choose one of {', '.join(APPROXIMATIONS)}")
-        if not self.stage_spacing > 0:
-            raise ConfigError("station.stage_spacing", self.stage_spacing, "must be > 0 s")
-        if not 0.0 <= self.object_start_depth <= 1e-3:
+        check_finite("station.stage_spacing", self.stage_spacing, 0.0, 0.01, low_open=True,
+                     fix="s (default 2e-4)")
+        if not (math.isfinite(self.object_start_depth)
+                and 0.0 <= self.object_start_depth <= 1e-3):
             raise ConfigError("station.object_start_depth", self.object_start_depth,
                               "use 0 to 0.001 m (default 2e-5)")
         if not (math.isfinite(self.object_spin_limit) and 0.0 <= self.object_spin_limit <= 1.0):
@@ -206,7 +220,7 @@ def expand_station_preset(document: dict) -> dict:
     if not isinstance(station, dict) or "preset" not in station:
         return document
     name = station["preset"]
-    if name not in station_presets():
+    if not isinstance(name, str) or name not in station_presets():
         raise ConfigError("station.preset", name,
                           f"choose one of {', '.join(station_presets())}")
     return {**document, "station": _merged(station_presets()[name], station)}
@@ -227,14 +241,31 @@ class MujocoConfig:
     multi_ccd: bool = False
 
     def validate(self) -> "MujocoConfig":
-        if not self.time_step > 0:
-            raise ConfigError("mujoco.time_step", self.time_step, "must be > 0 s")
+        check_finite("mujoco.time_step", self.time_step, *TIME_STEP_RANGE,
+                     fix="s (default 0.004, the reference's)")
         if self.condim not in (1, 3, 4, 6):
-            raise ConfigError("mujoco.condim", self.condim, "MuJoCo's condim is 1, 3, 4 or 6")
-        if len(self.hand_solimp) != 3 or len(self.hand_solref) != 2:
-            raise ConfigError("mujoco.hand_solimp", self.hand_solimp,
-                              "give solimp as [dmin, dmax, width] and solref as [timeconst, "
-                              "dampratio]")
+            raise ConfigError("mujoco.condim", brief(self.condim),
+                              "MuJoCo's condim is 1, 3, 4 or 6")
+        if len(self.hand_solimp) != 3:
+            raise ConfigError("mujoco.hand_solimp", brief(self.hand_solimp),
+                              "give solimp as [dmin, dmax, width]")
+        if len(self.hand_solref) != 2:
+            raise ConfigError("mujoco.hand_solref", brief(self.hand_solref),
+                              "give solref as [timeconst, dampratio]")
+        for index, value in enumerate(self.hand_solimp[:2]):
+            check_finite(f"mujoco.hand_solimp[{index}]", value, 0.0, 1.0, low_open=True,
+                         fix="dmin and dmax are impedances in (0, 1)")
+        check_finite("mujoco.hand_solimp[2]", self.hand_solimp[2], 0.0, 1.0, low_open=True,
+                     fix="width, m")
+        check_finite("mujoco.hand_solref[0]", self.hand_solref[0], 0.0, 1.0, low_open=True,
+                     fix="timeconst, s")
+        check_finite("mujoco.hand_solref[1]", self.hand_solref[1], 0.0, 100.0, low_open=True,
+                     fix="dampratio")
+        check_finite("mujoco.impratio", self.impratio, 0.0, 1000.0, low_open=True,
+                     fix="MuJoCo's frictional-to-normal impedance ratio (default 10)")
+        if not (isinstance(self.noslip_iterations, int) and 0 <= self.noslip_iterations <= 1000):
+            raise ConfigError("mujoco.noslip_iterations", brief(self.noslip_iterations),
+                              "use an integer 0 to 1000 (default 2)")
         return self
 
 
@@ -263,10 +294,9 @@ class EvaluationConfig:
         if self.start_controls not in START_CONTROLS:
             raise ConfigError("evaluation.start_controls", self.start_controls,
                               f"choose one of {', '.join(START_CONTROLS)}")
-        for field in ("max_penetration", "max_force", "success_tolerance", "wrench_window"):
-            value = getattr(self, field)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"evaluation.{field}", value, "must be finite and > 0")
+        for field, high in (("max_penetration", 0.1), ("max_force", 1e4),
+                            ("success_tolerance", 10.0), ("wrench_window", 60.0)):
+            check_finite(f"evaluation.{field}", getattr(self, field), 0.0, high, low_open=True)
         return self
 
 
@@ -298,55 +328,96 @@ class GraspScenario:
     evaluation: EvaluationConfig = dc.field(default_factory=EvaluationConfig)
 
     def validate(self) -> "GraspScenario":
+        """Raise ConfigError naming the dotted path of the first bad field; return self."""
+        for field in ("engine", "hand", "sensing", "plan", "dgn_root", "method"):
+            if not isinstance(getattr(self, field), str):
+                raise ConfigError(field, brief(getattr(self, field)), "must be a string")
         if self.engine not in ENGINES:
             raise ConfigError("engine", self.engine, f"choose one of {', '.join(ENGINES)}")
         self.scene.validate()
-        self.execution.validate()
+        self._validate_execution()
         self.station.validate()
         self.mujoco.validate()
-        self.controller.validate()
+        try:
+            self.controller.validate()
+        except ConfigError as error:
+            raise ConfigError(f"controller.{error.field}", error.value,
+                              str(error).split(" is invalid: ", 1)[-1]) from None
         self.evaluation.validate()
-        if not 0 <= self.offset <= MAX_OFFSET:
-            raise ConfigError("offset", self.offset, f"give a distance in m, 0 to {MAX_OFFSET} "
-                              "(e.g. 0.02 for 2 cm), and a direction")
-        if not 0 <= self.direction < 8:
-            raise ConfigError("direction", self.direction, "use 0..7 (8 planar directions)")
-        if self.noise < 0:
-            raise ConfigError("noise", self.noise, "the noise scale must be >= 0")
+        check_finite("offset", self.offset, 0.0, MAX_OFFSET,
+                     fix="give a distance in m (e.g. 0.02 for 2 cm), and a direction")
+        if not (isinstance(self.direction, int) and 0 <= self.direction < 8):
+            raise ConfigError("direction", brief(self.direction),
+                              "use 0..7 (8 planar directions)")
+        check_finite("noise", self.noise, 0.0, 10.0,
+                     fix="the tactile noise scale (std = noise * |f|; 0.1 is 10 %)")
+        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
+            raise ConfigError("seed", brief(self.seed), "use an integer 0 to 2^63 - 1")
+        period = 1.0 / self.controller.path.control_rate
+        for field, step in (("station.plant.time_step", self.station.plant.time_step),
+                            ("mujoco.time_step", self.mujoco.time_step)):
+            if step > period + 1e-12:
+                raise ConfigError(field, step, f"must not exceed the control period "
+                                  f"({period:g} s)")
+        path = self.controller.path.approach_duration + self.controller.path.grasp_duration
+        base = self.controller.baselines
+        factor = max(self.controller.phase.max_duration_factor,
+                     base.feedback_duration_factor, base.independent_duration_factor)
+        length = path * factor + self.execution.lift.duration + self.execution.lift.hold
+        if length > MAX_EPISODE_S:
+            raise ConfigError("controller.path.approach_duration",
+                              self.controller.path.approach_duration,
+                              f"the episode would last up to {length:g} s simulated (path "
+                              f"{path:g} s x {factor:g} + lift); keep it within "
+                              f"{MAX_EPISODE_S:g} s")
         return self
+
+    def _validate_execution(self) -> None:
+        execution = self.execution
+        if not (isinstance(execution.substeps, int) and 1 <= execution.substeps <= 1000):
+            raise ConfigError("execution.substeps", brief(execution.substeps),
+                              "use an integer 1 to 1000 (command stairs per control period)")
+        lift = execution.lift
+        check_finite("execution.lift.height", lift.height, 0.0, 1.0,
+                     fix="m, within the arm's 1 m slide")
+        check_finite("execution.lift.duration", lift.duration, 0.0, 60.0, fix="s")
+        check_finite("execution.lift.hold", lift.hold, 0.0, 60.0, fix="s")
+        if not isinstance(lift.joint, str):
+            raise ConfigError("execution.lift.joint", brief(lift.joint), "name an arm joint")
+        execution.validate()
 
 
 def load_scenario(*, filename: str | None = None, data: str | None = None,
                   child_name: str | None = None,
-                  defaults: GraspScenario | None = None) -> GraspScenario:
+                  defaults: GraspScenario | None = None, where: str = "") -> GraspScenario:
     """A GraspScenario from YAML; with neither file nor data, a shipped named scenario.
 
     A `station: {preset: NAME}` in the YAML sets that preset's fields (see
-    `expand_station_preset`) before the fields given beside it.
+    `expand_station_preset`) before the fields given beside it. Errors name `where` the
+    YAML came from (default: the file name), then the field.
     """
     if filename is None and data is None:
         data = resources.files("coorgrasp_drake.sims").joinpath(
             "grasp.scenarios.yaml").read_text()
         child_name = child_name or "Defaults"
+    where = where or (str(filename) if filename else "")
     if data is None:
-        with open(filename) as stream:
-            data = stream.read()
+        data = read_user_text(filename)
     scenario = load_typed_yaml(GraspScenario, filename=filename,
-                               data=_with_station_preset(data, child_name),
-                               child_name=child_name, defaults=defaults)
+                               data=_with_station_preset(data, child_name, where),
+                               child_name=child_name, defaults=defaults, where=where)
     return scenario.validate()
 
 
-def _with_station_preset(text: str, child_name: str | None) -> str:
-    """`text` with the station preset of its entry expanded (unparsable YAML is returned as
-    it is, for load_typed_yaml to report)."""
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError:
-        return text
+def _with_station_preset(text: str, child_name: str | None, where: str = "") -> str:
+    """`text` with the station preset of its entry expanded (read with `read_user_yaml`,
+    whose errors name `where`)."""
+    document = read_user_yaml(text, where or "yaml data")
     if not isinstance(document, dict) or (child_name is not None and child_name not in document):
         return text
     entry = document[child_name] if child_name is not None else document
+    if entry is not None and not isinstance(entry, dict):
+        return text
     expanded = expand_station_preset(entry or {})
     if expanded is entry or expanded == (entry or {}):
         return text
