@@ -157,3 +157,22 @@ def test_failure_policy_never_applies_nan(policy):
         assert np.all(held == 0.0)
     else:
         assert np.allclose(held, tick.u_upper)
+
+
+def test_the_unbalanced_normal_motion_term_acts_only_where_the_arm_may_move(toy_robot,
+                                                                            toy_kinematics):
+    """The robust preset's term lets the arm take the fingers' path while the contacts cannot
+    balance: with the arm frozen ('no_arm') there is no such path, so no_arm's ticks must be
+    the paper's tick for tick, while ours' change (a finger touches the shifted slab first)."""
+    robust = ControllerConfig()
+    robust.approach.unbalanced_normal_motion_weight = 1000.0
+
+    def commands(method, config):
+        return np.array([c.q_d for c in run(method, toy_robot, toy_kinematics, center_y=0.01,
+                                            config=config)[0]])
+
+    paper_no_arm, robust_no_arm = commands("no_arm", None), commands("no_arm", robust)
+    assert paper_no_arm.shape == robust_no_arm.shape
+    assert np.array_equal(paper_no_arm, robust_no_arm)
+    paper_ours, robust_ours = commands("ours", None), commands("ours", robust)
+    assert paper_ours.shape != robust_ours.shape or not np.allclose(paper_ours, robust_ours)
