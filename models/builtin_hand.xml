@@ -6,8 +6,11 @@
   identity on the dummy arm. Opening the hand (negative flexion) leaves a 7.2 cm gap between the
   finger surfaces at q = 0, enough to straddle a 6 cm box or cylinder. Positive flexion closes
   every finger towards the palm centre.
-  Numbers: SI units, radians; masses from geom density 1000 kg/m^3 (the hand is weightless in
-  simulation anyway).
+  Numbers: SI units, radians; masses from geom density 1000 kg/m^3, except the palm: 0.5 kg, so
+  the hand weighs about what a real hand does (0.6-0.75 kg) on the dummy arm. The hand is
+  weightless in simulation, but its inertia sets how hard the arm's PD slides (tuned for real
+  hands) jerk it at each command stair: at a light palm's mass, the stairs of MuJoCo's lift
+  shake the object out of a grip of the spec's final force a little at every stair.
 -->
 <mujoco model="builtin_hand">
   <compiler angle="radian" autolimits="true"/>
@@ -27,7 +30,7 @@
 
   <worldbody>
     <body name="palm" childclass="builtin">
-      <geom name="palm_box" type="box" size="0.055 0.04 0.01"/>
+      <geom name="palm_box" type="box" size="0.055 0.04 0.01" mass="0.5"/>
 
       <body name="f1_proximal" pos="0.045 0.025 -0.01">
         <joint name="f1_mcp" class="flex" axis="0 1 0"/>
