@@ -1,38 +1,49 @@
 """Tables and numbers in markdown docs, generated from committed benchmark rows.
 
-A block names its results folder (relative to the repository holding the doc) and what to
-show; everything between the markers is rewritten from the rows:
+A block names its results folder (relative to the repository holding the doc: the nearest
+folder above it with a pyproject.toml) and what to show; what lies between the markers is
+rewritten from the rows, so a doc cannot drift from them:
 
-    <!-- coorgrasp:table results=docs/results/dgn_subset table=cells engine=drake offset=2 -->
+    <!-- coorgrasp:table results=docs/results/dgn_subset table=cells engine=drake -->
     | ... generated ... |
     <!-- /coorgrasp:table -->
 
-    ... <!-- coorgrasp:value results=docs/results/dgn_subset value=count status=success -->
-    2539<!-- /coorgrasp:value --> successes ...   (one line in a doc)
+    ... in <!-- coorgrasp:value results=docs/results/dgn_subset value=count status=success
+    -->2539<!-- /coorgrasp:value --> episodes ...      (one line in a doc)
 
-Arguments are `key=value` (lists comma-separated, no spaces). Tables (`table=`):
+Arguments are key=value, lists comma-separated, no spaces inside a value. Filters, for every
+block: engine, offset (cm) or offsets, noise, hands, methods.
 
+Tables (table=):
     table_ii   the report's Table II and its counts table (engine, offset, noise)
     intervals  the report's bootstrap 95 % intervals (engine, offset, noise)
-    findings   the report's findings table (filters: engine, offset, noise, hands)
-    table_v    the report's Table V (engine, offset)
-    cells      one line per offset, hand and method; `columns=` n,sr,pos,rot,wrench,counts,
-               `engines=` column groups (default: the filter's engine), `authors=ENGINE` adds
-               the authors' stats on the episodes matched with that engine's rows,
-               `intervals=yes` the bootstrap intervals, `digits=` for Pos and Rot
-    compare    `before=FOLDER` -> results, per group in both: `columns=` n,sr,pos,rot,wrench,
-               errors,changes (status changes, matched by episode id)
+    findings   the report's findings table
+    table_v    the report's Table V (engine, offset; same_grasps=yes: only the grasps that ran
+               at every noise level)
+    cells      a line per offset, hand and method; columns= n,sr,pos,rot,wrench,counts;
+               engines= column groups; authors=ENGINE adds the authors' stats on the episodes
+               matched with that engine's rows; intervals=yes; digits= for Pos and Rot
+    compare    before=FOLDER -> results per group, episodes matched by id; columns=
+               n,sr,pos,rot,wrench,errors,changes (status changes)
 
-Values (`value=`): count (rows; `status=`), sr / pos / rot / wrench (over the filtered rows),
-changed / identical / moved (`before=FOLDER`, episodes matched by id: another status; the
-same status and metrics; |delta pos| > `mm=`), matched, authors_changed /
-authors_matched / authors_within / authors_cells (against the authors' per_episode.csv,
-`engine=`; within `points=` of their SR), sr_range / pos_range / rot_range / wrench_range
-("lo-hi" over the filtered groups). Filters everywhere: engine, offset (cm), noise, hands,
-methods, offsets.
+Values (value=):
+    count                          rows (status= a list)
+    sr, pos, rot, wrench           over the filtered rows (same_grasps=yes as for table_v)
+    sr_range, pos_range, ...       "lo-hi" of the group means; pos_median_range, ... of the
+                                   medians; source=authors over the authors' rows
+    matched, changed, identical,   episodes in both results and before=FOLDER: all, another
+    different, moved               status, the same status and metrics, not, |dPos| > mm=
+    findings_hold, findings_cells  the findings table's cells that hold, all (claims=)
+    authors_matched, authors_changed, authors_valid_changed (engine=): the authors' episodes
+        matched, changing outcome, of them between success and failure
+    authors_within, authors_cells  SR cells within points= (5) of the authors', all
+    authors_agreement              share of method= within 2 mm of the authors' Pos
+    authors_gap, authors_gap_cells ours minus theirs of quantity= (bound=max or min), cells
+                                   where it is at most at_most=
 
 `python -m coorgrasp_drake.sims.report.doc_blocks FILE...` rewrites the blocks in place;
-`--check` writes nothing and exits 1 naming every block that differs from its rows.
+`--check` writes nothing and exits 1 naming every block that differs from its rows. Blocks
+that compare with the authors need their per_episode.csv (the dgn_subset data).
 """
 
 from __future__ import annotations
@@ -44,6 +55,7 @@ import gzip
 import pathlib
 import re
 import shutil
+import statistics
 import sys
 import tempfile
 from collections.abc import Callable, Sequence
@@ -235,8 +247,9 @@ class Args:
                                f"{', '.join(unknown)} for {self.block.kind} "
                                f"{self.values.get(self.block.kind)}")
 
-    def row_filter(self) -> Callable[[dict], bool]:
-        engine, noise = self.get("engine"), self.number("noise")
+    def row_filter(self, noise: bool = True) -> Callable[[dict], bool]:
+        """The filters engine, offset(s) cm, noise (unless `noise` is False), hands, methods."""
+        engine, noise = self.get("engine"), self.number("noise") if noise else None
         offsets = [self.number("offset")] if self.get("offset") is not None else \
             [float(o.removesuffix("cm")) for o in self.items("offsets")]
         hands, methods = self.items("hands"), self.items("methods")
@@ -315,7 +328,11 @@ def intervals_table(args: Args) -> list[str]:
     return _table_only(findings.interval_table(data.stats, data.intervals, *_setting(args)))
 
 
-def findings_block(args: Args) -> list[str]:
+CLAIMS = ("pos_order", "pos_separates", "wrench_lowest", "wrench_separates",
+          "sr_not_below_open_loop")
+
+
+def _findings(args: Args) -> list[dict]:
     data = args.folder()
     engine, offset, noise = args.get("engine"), args.number("offset"), args.number("noise")
     hands = args.items("hands")
@@ -325,17 +342,35 @@ def findings_block(args: Args) -> list[str]:
              and (noise is None or f["noise"] == noise) and (not hands or f["hand"] in hands)]
     if not items:
         raise InvalidInput(f"{args.block.where()}: no findings for these filters")
-    return _table_only(findings.findings_table(items))
+    return items
+
+
+def findings_block(args: Args) -> list[str]:
+    return _table_only(findings.findings_table(_findings(args)))
 
 
 def table_v_block(args: Args) -> list[str]:
     data = args.folder()
     engine, offset = args.need("engine"), args.number("offset", 0.0)
     rows = [r for r in data.rows if r["engine"] == engine and offset_cm(r) == offset]
+    if args.flag("same_grasps"):
+        rows = same_grasps(rows)
     lines = _table_only(tables.table_v(rows))
     if not lines:
         raise InvalidInput(f"{args.block.where()}: fewer than two noise levels in these rows")
     return lines
+
+
+def same_grasps(rows: Sequence[dict]) -> list[dict]:
+    """The rows of the (engine, offset, hand, grasp, method)s that ran at every noise level."""
+    noises = {float(r["noise"]) for r in rows}
+    levels: dict[tuple, set] = {}
+
+    def key(row: dict) -> tuple:
+        return row["engine"], offset_cm(row), row["hand"], row["grasp"], row["method"]
+    for row in rows:
+        levels.setdefault(key(row), set()).add(float(row["noise"]))
+    return [row for row in rows if levels[key(row)] == noises]
 
 
 def cells(args: Args) -> list[str]:
@@ -385,9 +420,10 @@ def cells(args: Args) -> list[str]:
     return tables.markdown_table(header, lines)
 
 
-def _digits(column: str, digits: float | None) -> int:
+def _digits(column: str, digits: float | None, every: bool = False) -> int:
+    """Decimals of a quantity: `digits` for Pos and Rot in tables, for any one value."""
     base = QUANTITIES[column][1]
-    return int(digits) if digits is not None and column in ("pos", "rot") else base
+    return int(digits) if digits is not None and (every or column in ("pos", "rot")) else base
 
 
 def _cell(group: dict | None, bounds: dict | None, column: str, digits) -> str:
@@ -472,8 +508,15 @@ TABLES = {"table_ii": table_ii, "intervals": intervals_table, "findings": findin
 
 # -- values ------------------------------------------------------------------------------------
 def _filtered(args: Args, data: Folder) -> list[dict]:
-    keep = args.row_filter()
-    return [row for row in data.rows if keep(row)]
+    """The folder's rows by the filters; `same_grasps=yes`: only grasps that ran at every
+    noise level (among the rows the other filters keep)."""
+    if not args.flag("same_grasps"):
+        keep = args.row_filter()
+        return [row for row in data.rows if keep(row)]
+    noise = args.number("noise")
+    keep = args.row_filter(noise=False)
+    rows = same_grasps([row for row in data.rows if keep(row)])
+    return [row for row in rows if noise is None or float(row["noise"]) == noise]
 
 
 def _pairs(args: Args) -> list[tuple[dict, dict]]:
@@ -491,19 +534,16 @@ def value(args: Args) -> str:
                        if not statuses or row["status"] in statuses))
     if kind in QUANTITIES:
         rows = _filtered(args, args.folder())
-        return fmt(stat_value(summarize(rows), kind), _digits(kind, args.number("digits")))
-    if kind.endswith("_range") and kind.removesuffix("_range") in QUANTITIES:
-        quantity = kind.removesuffix("_range")
-        stats = group_stats(_filtered(args, args.folder()))
-        values = [v for v in (stat_value(s, quantity) for s in stats.values()) if v is not None]
-        if not values:
-            raise InvalidInput(f"{args.block.where()}: no group has a {quantity}")
-        places = _digits(quantity, args.number("digits"))
-        return f"{min(values):.{places}f}-{max(values):.{places}f}"
-    if kind in ("changed", "identical", "moved", "matched"):
+        return fmt(stat_value(summarize(rows), kind), _digits(kind, args.number("digits"), True))
+    if kind.endswith("_range"):
+        return _range(args, kind.removesuffix("_range"))
+    if kind in ("changed", "identical", "different", "moved", "matched"):
         pairs = _pairs(args)
         if kind == "matched":
             return str(len(pairs))
+        if kind == "different":
+            return str(sum(any(old.get(f) != new.get(f) for f in SAME_FIELDS)
+                           for old, new in pairs))
         if kind == "changed":
             return str(sum(old["status"] != new["status"] for old, new in pairs))
         if kind == "identical":
@@ -513,12 +553,62 @@ def value(args: Args) -> str:
         return str(sum(1 for old, new in pairs if old.get("pos_err_mm") is not None
                        and new.get("pos_err_mm") is not None
                        and abs(old["pos_err_mm"] - new["pos_err_mm"]) > mm))
+    if kind in ("findings_hold", "findings_cells"):  # the findings table's yes / all cells
+        claims = args.items("claims", CLAIMS)
+        unknown = sorted(set(claims) - set(CLAIMS))
+        if unknown:
+            raise InvalidInput(f"{args.block.where()}: claims {', '.join(unknown)} not among "
+                               f"{', '.join(CLAIMS)}")
+        items = _findings(args)
+        if kind == "findings_cells":
+            return str(len(items) * len(claims))
+        return str(sum(bool(item[claim]) for item in items for claim in claims))
     if kind.startswith("authors_"):
         return _authors_value(args, kind)
     raise InvalidInput(f"{args.block.where()}: value={kind!r} is not one of count, sr, pos, "
-                       "rot, wrench, *_range, changed, identical, moved, matched, "
-                       "authors_changed, authors_valid_changed, authors_matched, "
-                       "authors_within, authors_cells")
+                       "rot, wrench, *_range, matched, changed, identical, different, moved, "
+                       "findings_hold, findings_cells, authors_* (see the module docstring)")
+
+
+def _range(args: Args, what: str) -> str:
+    """"lo-hi" of a quantity's group means (or medians, `pos_median`) over the filtered
+    groups; `source=authors` over the authors' rows instead (all of theirs, by the filters)."""
+    median = what.endswith("_median")
+    quantity = what.removesuffix("_median")
+    if quantity not in QUANTITIES or (median and quantity == "sr"):
+        raise InvalidInput(f"{args.block.where()}: value={what}_range: give sr, pos, rot, "
+                           "wrench (or pos_median, rot_median, wrench_median)")
+    source = args.get("source", "ours")
+    if source not in ("ours", "authors"):
+        raise InvalidInput(f"{args.block.where()}: source={source!r}: give ours or authors")
+    keep = args.row_filter()
+    if source == "authors":
+        args.get("results")  # the doc's folder; the authors' rows are their per_episode.csv
+        rows = [dict(row, engine=args.get("engine") or "", noise=0.0,
+                     offset=row["offset_cm"] / 100.0) for row in _reference_rows()]
+        rows = [row for row in rows if keep(row)]
+        groups: dict[tuple, list] = {}
+        for row in rows:
+            groups.setdefault((offset_cm(row), row["hand"], row["method"]), []).append(row)
+        stats = {key: authors.summarize_reference(members) for key, members in groups.items()}
+    else:
+        rows = [row for row in args.folder().rows if keep(row)]
+        groups = {}
+        for row in rows:
+            groups.setdefault(group_key(row), []).append(row)
+        stats = {key: summarize(members) for key, members in groups.items()}
+    field = QUANTITIES[quantity][0]
+    if median:
+        values = [statistics.median(done) for done in
+                  ([row[field] for row in members if row["status"] == "success"
+                    and row.get(field) is not None] for members in groups.values()) if done]
+    else:
+        values = [v for v in (stat_value(s, quantity) for s in stats.values()) if v is not None]
+    if not values:
+        raise InvalidInput(f"{args.block.where()}: no group has a {quantity}")
+    places = _digits(quantity, args.number("digits"), True)
+    low, high = f"{min(values):.{places}f}", f"{max(values):.{places}f}"
+    return low if low == high else f"{low}-{high}"
 
 
 def _authors_value(args: Args, kind: str) -> str:
@@ -531,6 +621,36 @@ def _authors_value(args: Args, kind: str) -> str:
               "authors_valid_changed": "changed_valid_in_both"}
     if kind in simple:
         return str(comparison[simple[kind]])
+    if kind == "authors_agreement":
+        method = args.get("method", "ours")
+        agreement = comparison["position_agreement"].get(method)
+        if agreement is None:
+            raise InvalidInput(f"{args.block.where()}: no {method} episode succeeded in both")
+        within = round(agreement["within"] * agreement["n"])
+        return f"{agreement['within']:.3f} ({within}/{agreement['n']})"
+    if kind in ("authors_gap", "authors_gap_cells"):
+        quantity = args.need("quantity")
+        if quantity not in QUANTITIES:
+            raise InvalidInput(f"{args.block.where()}: quantity={quantity!r}: give sr, pos, "
+                               "rot or wrench")
+        bound = args.get("bound", "max") if kind == "authors_gap" else "max"
+        if bound not in ("max", "min"):
+            raise InvalidInput(f"{args.block.where()}: bound={bound!r}: give max or min")
+        hands, methods = args.items("hands"), args.items("methods")
+        offsets = [float(o.removesuffix("cm")) for o in args.items("offsets")]
+        gaps = [stat_value(data.stats.get((engine, off, 0.0, hand, method)), quantity)
+                - stat_value(theirs, quantity)
+                for (off, hand, method), theirs in comparison["groups"].items()
+                if (not hands or hand in hands) and (not methods or method in methods)
+                and (not offsets or off in offsets)
+                and stat_value(data.stats.get((engine, off, 0.0, hand, method)), quantity)
+                is not None and stat_value(theirs, quantity) is not None]
+        if not gaps:
+            raise InvalidInput(f"{args.block.where()}: no cell to compare")
+        if kind == "authors_gap_cells":  # cells where ours is at most `at_most` above theirs
+            return str(sum(gap <= args.number("at_most", 0.0) for gap in gaps))
+        places = _digits(quantity, args.number("digits"), True)
+        return f"{(max if bound == 'max' else min)(gaps):.{places}f}"
     if kind in ("authors_within", "authors_cells"):
         points = args.number("points", 5.0)
         pairs = [(data.stats.get((engine, off, 0.0, hand, method)), theirs)
