@@ -20,7 +20,8 @@ Tables (table=):
     findings   the report's findings table
     table_v    the report's Table V (engine, offset; same_grasps=yes: only the grasps that ran
                at every noise level)
-    cells      a line per offset, hand and method; columns= n,sr,pos,rot,wrench,counts;
+    cells      a line per offset, hand and method; columns= n,sr,pos,rot,wrench,counts,far
+               (successes that end far from the target, stats.FAR_POS_MM);
                engines= column groups; authors=ENGINE adds the authors' stats on the episodes
                matched with that engine's rows; intervals=yes; digits= for Pos and Rot
     compare    before=FOLDER -> results per group, episodes matched by id; columns=
@@ -68,6 +69,7 @@ from coorgrasp_drake.sims.bench.store import EPISODES_FILE, MANIFEST_FILE
 from coorgrasp_drake.sims.episode_result import ERROR
 from coorgrasp_drake.sims.report import authors, findings, tables
 from coorgrasp_drake.sims.report.stats import (
+    FAR_POS_MM,
     group_key,
     group_stats,
     load_results,
@@ -393,11 +395,11 @@ def cells(args: Args) -> list[str]:
     label = (lambda src: f" {src}") if len(sources) > 1 else (lambda src: "")
     header = ([] if len(offsets) == 1 else ["Offset cm"]) + ["Hand", "Method"]
     for column in columns:
-        if column not in ("n", "counts", *QUANTITIES):
+        if column not in ("n", "counts", "far", *QUANTITIES):
             raise InvalidInput(f"{args.block.where()}: column {column!r} is not one of n, "
-                               "counts, sr, pos, rot, wrench")
-        name = {"n": "n valid", "counts": "s/f/deg/inv/err"}.get(column) \
-            or QUANTITIES[column][2]
+                               "counts, far, sr, pos, rot, wrench")
+        name = {"n": "n valid", "counts": "s/f/deg/inv/err",
+                "far": f"successes > {FAR_POS_MM:g} mm"}.get(column) or QUANTITIES[column][2]
         header += [f"{name}{label(src)}" for src in sources if src != "authors"
                    or column in ("n", *QUANTITIES)]
     theirs = data.comparison.get(reference, {}).get("groups", {}) if reference else {}
@@ -408,7 +410,7 @@ def cells(args: Args) -> list[str]:
         for column in columns:
             for src in sources:
                 if src == "authors":
-                    if column in ("counts",):
+                    if column in ("counts", "far"):
                         continue
                     group = theirs.get((offset, hand, method))
                     line.append(_authors_cell(group, column, digits))
@@ -433,6 +435,8 @@ def _cell(group: dict | None, bounds: dict | None, column: str, digits) -> str:
         return str(valid(group))
     if column == "counts":
         return tables.counts_cell(group)
+    if column == "far":
+        return str(group["far_successes"])
     places = _digits(column, digits)
     value = stat_value(group, column)
     if value is None:
