@@ -192,7 +192,24 @@ def plan_from_json(data: dict, base: pathlib.Path | None = None, where: str = "p
                            "sims/examples/builtin_can.json") from None
 
 
+PLAN_KEYS = ("format", "name", "hand", "object", "object_pose", "object_scale", "joint_names",
+             *POSES, "meta", "source")
+OBJECT_KEYS = ("shape", "size", "mesh_dir", "name")
+
+
 def _plan_from_json(data: dict, base: pathlib.Path | None, where: str) -> PlannedGrasp:
+    for key in data:
+        if key not in PLAN_KEYS:
+            raise _field_error(where, str(key), data[key], f"unknown field; a plan has "
+                               f"{', '.join(PLAN_KEYS)}")
+    if isinstance(data.get("object"), dict):
+        for key in data["object"]:
+            if key not in OBJECT_KEYS:
+                raise _field_error(where, f"object.{key}", data["object"][key],
+                                   f"unknown field; an object has {', '.join(OBJECT_KEYS)}")
+    source = data.get("source", "")
+    if not isinstance(source, str):
+        raise _field_error(where, "source", source, "give a string (or leave it out)")
     fmt = data.get("format", FORMAT)
     if fmt != FORMAT:
         raise _field_error(where, "format", fmt, f"format {_brief(fmt)} is not {FORMAT!r}")
@@ -291,6 +308,9 @@ def _check_tree(value, where: str, path: str, depth: int) -> None:
     if depth > MAX_JSON_DEPTH:
         raise InvalidInput(f"{where}: field '{path}' is nested more than {MAX_JSON_DEPTH} "
                            "levels deep; a plan file needs three")
+    if isinstance(value, _JsonConstant):
+        raise InvalidInput(f"{where}: field '{path or 'value'}' = {value} is invalid: "
+                           f"{value} is not a number JSON allows; give a finite number")
     if isinstance(value, str):
         try:
             value.encode("utf-8")
@@ -331,8 +351,13 @@ def load_plan(path) -> PlannedGrasp:
     return plan_from_json(read_plan_json(path), path.parent, str(path))
 
 
+class _JsonConstant(str):
+    """NaN, Infinity or -Infinity in a plan file (not JSON; Python's reader accepts them):
+    kept as a marker so that the field check names where it stands."""
+
+
 def _reject_constant(name: str):
-    raise ValueError(f"{name} is not a number JSON allows; give a finite number")
+    return _JsonConstant(name)
 
 
 def read_plan_json(path) -> object:

@@ -33,6 +33,7 @@ MAX_NODES = 20_000  # nodes of the document with every alias expanded
 MAX_DEPTH = 40  # nesting of mappings and sequences
 BRIEF_CHARS = 120  # characters of a value quoted in an error message
 INT64 = 2**63  # integers must fit a signed 64-bit integer (pydrake's and NumPy's)
+MAX_NUMBER = 1e15  # no setting needs a larger magnitude (the largest default: 1e12)
 _PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in
                ("str", "int", "float", "bool", "null", "seq", "map")}
 
@@ -73,8 +74,9 @@ def _input_error(where, field, value, fix):
     return YamlInputError(where, field, value, fix)
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader without tags, with a budget on expanded aliases and on depth."""
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """PyYAML's safe loader (LibYAML's parser when installed) with YAML 1.2 floats; tags,
+    depth and expanded size are checked on its node graph (`_expanded_size`)."""
 
 
 # YAML 1.2 floats: 1e9, -2E-3 (PyYAML's YAML 1.1 rule needs a dot).
@@ -189,8 +191,9 @@ def _kind(value) -> str:
 def check_document(schema, document, where: str = "", prefix: str = "") -> None:
     """Raise YamlInputError naming the dotted path of the first key `schema` does not have
     or the first value of the wrong type (a YAML mapping for a dataclass, a list for
-    list[...], an integer that fits 64 bits for int, a number for float, true/false for
-    bool, a string for str, null only where the type allows None)."""
+    list[...], an integer that fits 64 bits for int, a finite number of magnitude at most
+    MAX_NUMBER for float, true/false for bool, a string for str, null only where the type
+    allows None)."""
     _check_value(schema, document, where, prefix.rstrip(".") or "", top=True)
 
 
@@ -238,8 +241,10 @@ def _check_value(kind, value, where, path, top=False):
     elif kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise _input_error(where, path, value, f"must be a number, not {_kind(value)}")
-        if isinstance(value, int) and not -INT64 <= value < INT64:
-            raise _input_error(where, path, value, "is too large a number")
+        if not (abs(value) <= MAX_NUMBER if isinstance(value, int)
+                else math.isfinite(value) and abs(value) <= MAX_NUMBER):
+            raise _input_error(where, path, value, f"must be a finite number of magnitude at "
+                               f"most {MAX_NUMBER:g}")
     elif kind is str and not isinstance(value, str):
         raise _input_error(where, path, value, f"must be a string, not {_kind(value)} "
                            "(quote it)")

@@ -32,7 +32,10 @@ import argparse
 import contextlib
 import logging
 import pathlib
+import re
 import sys
+import traceback
+import warnings
 
 from pydrake.geometry import Meshcat, MeshcatParams, StartMeshcat
 
@@ -57,7 +60,7 @@ from coorgrasp_drake.sims.bench.store import (
     resume_counts,
 )
 from coorgrasp_drake.sims.engines.registry import ENGINES
-from coorgrasp_drake.sims.episode import run_episode
+from coorgrasp_drake.sims.episode import check_plan_fits, run_episode
 from coorgrasp_drake.sims.episode_result import ERROR, SUCCESS, EpisodeResult
 from coorgrasp_drake.sims.plans import builtin_top_grasp, plan_from_text
 from coorgrasp_drake.sims.plots import plot_episode
@@ -66,6 +69,9 @@ from coorgrasp_drake.sims.scenario import GraspScenario, load_scenario
 from coorgrasp_drake.sims.units import parse_offset
 
 EXIT_OK, EXIT_NOT_ALL_WELL, EXIT_BAD_INPUT = 0, 1, 2
+MAX_MESSAGE_CHARS = 600  # an error or warning line is cut to this
+# Flags whose value may start with '-' ('--offset -2cm'): argparse would read it as a flag.
+_VALUE_FLAGS = ("--offset", "--offsets", "--scenario-text", "--planner-text")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -89,9 +95,28 @@ def _object(text: str) -> ObjectDescription:
 
 def _offset(text: str) -> float:
     try:
+        if text.strip().startswith("-"):
+            raise CoorgraspError(f"--offset {text}: an offset is a distance >= 0 in the "
+                                 "direction --direction (0..7, 45 deg apart: 4 is opposite 0)")
         return parse_offset(text, "--offset")
     except CoorgraspError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _join_values(argv: list[str]) -> list[str]:
+    """`--offset -2cm` as `--offset=-2cm`, so that argparse reads the value, not a flag."""
+    out: list[str] = []
+    index = 0
+    while index < len(argv):
+        token = argv[index]
+        following = argv[index + 1] if index + 1 < len(argv) else ""
+        if token in _VALUE_FLAGS and re.match(r"-[\d.{\[]", following):
+            out.append(f"{token}={following}")
+            index += 2
+            continue
+        out.append(token)
+        index += 1
+    return out
 
 
 def _common() -> argparse.ArgumentParser:
@@ -101,9 +126,22 @@ def _common() -> argparse.ArgumentParser:
     return common
 
 
+DEMO_DESCRIPTION = """Run one grasp end to end and print a one-line result.
+
+    coorgrasp demo                                     # the built-in hand lifts a box (Drake)
+    coorgrasp demo --hand allegro --offset 2cm --direction 3 --engine mujoco
+    coorgrasp demo --plan my_plan.json --method open_loop --html replay.html
+
+Settings come from a scenario (--scenario FILE --scenario-name NAME, default the shipped
+Defaults), then YAML overrides (--scenario-text '{station: {plant: {time_step: 0.004}}}'),
+then the flags. Exit codes: 0 the grasp succeeded, 1 it ran but did not succeed (failure,
+invalid start, degraded solve or error), 2 bad input. docs/cli.md has the details.
+"""
+
+
 def _add_demo_parser(subparsers) -> None:
     demo = subparsers.add_parser("demo", help="run one grasp end to end (Drake, offline)",
-                                 description=__doc__, parents=[_common()],
+                                 description=DEMO_DESCRIPTION, parents=[_common()],
                                  formatter_class=argparse.RawTextHelpFormatter)
     demo.add_argument("--scenario", help="YAML file of GraspScenario entries")
     demo.add_argument("--scenario-name", help="entry of the scenario file (default: Defaults)")
@@ -116,7 +154,8 @@ def _add_demo_parser(subparsers) -> None:
                       help="built-in hand only: plan a top grasp of SHAPE:SIZES (m)")
     demo.add_argument("--method", help=", ".join(METHODS))
     demo.add_argument("--offset", type=_offset,
-                      help="object position error: m or with a unit (2cm, 20mm), <= 10 cm")
+                      help="object position error: m or with a unit (2cm, 20mm), 0 to 10 cm, "
+                      "in the direction --direction")
     demo.add_argument("--direction", type=int, help="direction of the offset, 0..7")
     demo.add_argument("--noise", type=float, help="tactile noise scale (std = scale * |f|)")
     demo.add_argument("--seed", type=int, help="random seed of the tactile noise")
@@ -130,6 +169,8 @@ def _add_demo_parser(subparsers) -> None:
     demo.add_argument("--realtime", type=float, default=1.0,
                       help="with --meshcat: simulated seconds per wall second (default 1)")
     demo.add_argument("--json", type=pathlib.Path, help="write the result row as JSON")
+    demo.add_argument("--check", action="store_true", help="check the scenario, the plan and "
+                      "that the plan fits the hand, then exit without running (0: valid)")
 
 
 BENCH_DESCRIPTION = """Run a benchmark: hands x methods x grasps x offsets (x 8 directions) x noise.
@@ -265,7 +306,14 @@ def plan(args) -> int:
         print(f"\ninterrupted: finished objects are in {args.out}; rerun the same command to "
               "resume", file=sys.stderr)
         return 130
-    print(run.summary_text())
+    summary = run.summary_text()
+    if run.summary()["grasps"] == 0:
+        summary = "\n".join(line for line in summary.splitlines()
+                            if "coorgrasp bench --grasps" not in line)
+        summary += (f"\n  no grasps in {args.out}: nothing for bench to run. Try more attempts "
+                    "(--planner-text '{give_up_after: 2000, max_attempts: 4000}'), other "
+                    "objects, or another hand; the rejections above say what failed")
+    print(summary)
     failed = [r for r in run.objects.values() if r.error]
     for result in failed[:3]:
         print(f"error: {result.object_id}: {result.error.splitlines()[0]}", file=sys.stderr)
@@ -282,7 +330,7 @@ def scenario_from_args(args) -> tuple[GraspScenario, PlannedGrasp]:
         scenario = load_scenario(filename=args.scenario, child_name=args.scenario_name)
     else:
         scenario = load_scenario(child_name=args.scenario_name or "Defaults")
-    scenario = load_scenario(data=args.scenario_text, defaults=scenario)
+    scenario = load_scenario(data=args.scenario_text, defaults=scenario, where="--scenario-text")
     for field in ("engine", "hand", "plan", "method", "offset", "direction", "noise", "seed"):
         value = getattr(args, field)
         if value is not None:
@@ -355,6 +403,13 @@ def run_demo(*, scenario: GraspScenario, grasp: PlannedGrasp | None = None,
 
 def demo(args) -> int:
     scenario, grasp = scenario_from_args(args)
+    if args.check:
+        from coorgrasp_drake.models import assemble_hand
+
+        check_plan_fits(grasp, assemble_hand(scenario.hand, sensing=scenario.sensing))
+        print(f"ok: {grasp.name} on {scenario.hand} ({scenario.engine}): the scenario and the "
+              "plan are valid (--check: not run)")
+        return EXIT_OK
     result = run_demo(scenario=scenario, grasp=grasp, html=args.html, plot=args.plot,
                       meshcat=args.meshcat, realtime_rate=args.realtime, json_path=args.json)
     return EXIT_OK if result.status == SUCCESS else EXIT_NOT_ALL_WELL
@@ -424,6 +479,29 @@ def report(args) -> int:
     return EXIT_OK
 
 
+def _one_line(text: str) -> str:
+    """`text` on one line, cut to MAX_MESSAGE_CHARS."""
+    line = " ".join(str(text).split())
+    if len(line) > MAX_MESSAGE_CHARS:
+        line = f"{line[:MAX_MESSAGE_CHARS - 30]}... ({len(line)} characters)"
+    return line
+
+
+@contextlib.contextmanager
+def _warnings_as_lines(command: str, debug: bool):
+    """Python warnings as one line each ('coorgrasp plan: warning: ...'), not with a source
+    line (with --debug: Python's own format)."""
+    if debug:
+        yield
+        return
+    with warnings.catch_warnings():
+        def show(message, category, filename, lineno, file=None, line=None):
+            print(f"coorgrasp {command}: warning: {_one_line(message)}",
+                  file=file or sys.stderr)
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     parser = _Parser(prog="coorgrasp", description=__doc__,
                      formatter_class=argparse.RawTextHelpFormatter)
@@ -432,14 +510,15 @@ def main(argv=None) -> int:
     _add_bench_parser(subparsers)
     _add_report_parser(subparsers)
     _add_plan_parser(subparsers)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_values(list(sys.argv[1:] if argv is None else argv)))
     try:
-        return {"demo": demo, "bench": bench, "report": report, "plan": plan}[args.command](args)
+        with _warnings_as_lines(args.command, args.debug):
+            return {"demo": demo, "bench": bench, "report": report,
+                    "plan": plan}[args.command](args)
     except CoorgraspError as error:
         if args.debug:
-            raise
-        print(f"coorgrasp {args.command}: error: {' '.join(str(error).split())}",
-              file=sys.stderr)
+            traceback.print_exc()
+        print(f"coorgrasp {args.command}: error: {_one_line(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

@@ -43,8 +43,11 @@ def check_plan_fits(grasp: PlannedGrasp, hand: AssembledHand) -> None:
         raise InvalidInput(f"plan {grasp.name!r} was planned for hand {grasp.hand!r}, not "
                            f"{hand.name!r}: run it with hand {grasp.hand!r} (drop --hand or "
                            f"pass --hand {grasp.hand})")
-    raise InvalidInput(f"plan {grasp.name!r} has no value for joints {missing[:4]} of hand "
-                       f"{hand.name!r}; give every joint of the hand by name")
+    unknown = [j for j in grasp.plan.joint_names if j not in hand.joint_names]
+    named = f" (it names {unknown[:4]}, which hand {hand.name!r} does not have)" if unknown else ""
+    raise InvalidInput(f"{grasp.source or 'plan'}: field 'joint_names': plan {grasp.name!r} has "
+                       f"no value for joints {missing[:4]} of hand {hand.name!r}{named}; give "
+                       "every joint of the hand by name")
 
 
 def build_engine(scenario: GraspScenario, grasp: PlannedGrasp | None = None, *,
