@@ -115,6 +115,10 @@ def test_successes_far_from_the_target_are_counted_beside_the_success_rate(tmp_p
     table = text.split("### Table II: drake, offset 2 cm, noise 0")[1].split("###")[0]
     assert f"more than {FAR_POS_MM:g} mm from the target" in table
     assert "Ours shadow 1 (max Pos 399 mm, max Rot 98°)" in table and "allegro 0" not in table
+    rows += [{**r, "noise": 0.1, "id": r["id"].replace("noise0", "noise0.1")} for r in rows]
+    write_report(write(tmp_path / "noise", rows))
+    table_v = (tmp_path / "noise" / "report.md").read_text().split("### Table V")[1]
+    assert "Ours noise 0 1 (max Pos 399 mm" in table_v and "Ours noise 0.1 1 (" in table_v
     with (tmp_path / "r" / "report.csv").open() as handle:
         lines = {line["hand"]: line for line in csv.DictReader(handle)}
     assert (lines["shadow"]["far_successes"], lines["allegro"]["far_successes"]) == ("1", "0")

@@ -114,8 +114,8 @@ def table_ii(stats: dict[tuple, dict], engine: str, offset: float, noise: float)
 
 
 def far_line(groups: dict[tuple, dict | None]) -> str:
-    """One line: per (hand, method) with any, the successes ending more than FAR_POS_MM from
-    the target, with the largest Pos and Rot among that group's successes."""
+    """One line: per (hand or another label, method) with any, the successes ending more
+    than FAR_POS_MM from the target, with the largest Pos and Rot among its successes."""
     far = [(hand, method, group) for (hand, method), group in groups.items()
            if group is not None and group.get("far_successes")]
     head = (f"Successes that end more than {FAR_POS_MM:g} mm from the target (counted in SR and "
@@ -136,17 +136,18 @@ def table_v(rows: Sequence[dict]) -> list[str]:
         keys = [key for key in pooled if key[:2] == (engine, offset)]
         if len({key[3] for key in keys}) < 2:
             continue
-        lines = []
+        lines, far = [], {}
         for method in ordered({key[2] for key in keys}, TABLE_ORDER):
             for noise in sorted({key[3] for key in keys if key[2] == method}):
                 group = pooled[(engine, offset, method, noise)]
                 lines.append([LABELS.get(method, method), f"{noise:g}", group["n"],
                               sr_cell(group)] + metric_cells(group))
+                far[(f"noise {noise:g}", method)] = group
         out += [f"### Table V: tactile noise, {engine}, offset {offset:g} cm (all hands pooled)",
                 ""]
         out += markdown_table(["Method", "Noise scale", "n", "SR %", "Pos mm", "Rot °",
                                "Wrench"], lines)
-        out.append("")
+        out += ["", far_line(far), ""]
     return out
 
 
@@ -254,17 +255,19 @@ def _versions_line(versions: dict, machine) -> str:
 
 
 def manifest_lines(manifest: dict) -> list[str]:
-    """Versions, machine and config: the manifest's top level (older manifests), or per run
-    (one line per distinct run setup, with its run ids)."""
+    """Versions, machine and config: the manifest's top level (older manifests: the latest
+    run's), or per run (one line per distinct run setup, with its run ids)."""
     out = []
     versions = manifest.get("versions")
+    runs = manifest.get("runs") or []
     if isinstance(versions, dict) and versions:
         out += ["", _versions_line(versions, manifest.get("machine"))]
     if manifest.get("config"):
-        out += ["", f"Config: `{json.dumps(manifest['config'])}`"]
+        which = "Config of the latest run" if len(runs) > 1 else "Config"
+        out += ["", f"{which}: `{json.dumps(manifest['config'])}`"]
     setups: dict[str, list] = {}
-    for run in manifest.get("runs") or []:
-        if isinstance(run.get("versions"), dict) or run.get("config"):
+    for run in runs:
+        if isinstance(run.get("versions"), dict):
             text = []
             if isinstance(run.get("versions"), dict):
                 text.append(_versions_line(run["versions"], run.get("machine")))
