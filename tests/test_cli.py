@@ -109,7 +109,7 @@ def test_every_listed_hand_lifts_with_its_default_grasp(tmp_path, hand, engine):
                    cwd=tmp_path)
     row = json.loads((tmp_path / "row.json").read_text())
     assert done.returncode == 0 and row["status"] == "success", done.stdout + done.stderr
-    assert row["lift_height"] > 0.15  # in MuJoCo the light built-in hand lets the box slip 15 mm
+    assert row["lift_height"] > 0.19  # the object rose with the hand's 0.2 m lift
 
 
 def test_a_hand_without_a_default_plan_asks_for_one(tmp_path):

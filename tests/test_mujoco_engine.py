@@ -69,16 +69,16 @@ def closed(q, angle):
 
 # -- end to end ---------------------------------------------------------------------------
 def test_builtin_hand_lifts_the_demo_box_in_mujoco(builtin):
-    """The box ends 15 mm low: with this light hand (0.26 kg
-    on the arm's 1e4 N/m z slide) every 2 mm lift stair accelerates the palm at ~50 m/s^2,
-    the limit that 8 N of grip gives a 0.1 kg box (0.6 * 8 / 0.1), so MuJoCo lets the box
-    slip 0.16 mm per stair (noslip iterations do not change it); open loop (27 N) does not
-    slip, and neither does Drake's SAP, whose implicit PD smooths the stairs."""
+    """The box rises with the hand. With a light hand (a 0.18 kg palm, 0.26 kg in all, on the
+    arm's 1e4 N/m z slide) every 2 mm lift stair accelerated the palm at ~50 m/s^2, more than
+    8 N of grip holds a 0.1 kg box at (0.6 * 8 / 0.1 - g), and it slipped 0.16 mm per stair,
+    15 mm in all (open loop's 27 N held it); the 0.5 kg palm of a real hand's weight keeps the
+    jerks within the grip (tests/test_builtin_hand_mujoco.py compares with open loop)."""
     result = run_episode(GraspScenario(engine="mujoco"), hand=builtin)
     assert result.status == "success", result.message
     assert result.engine == "mujoco" and result.method == "ours"
     assert abs(result.lift_height - 0.2) < 0.02
-    assert result.pos_err_mm < 20.0 and result.rot_err_deg < 2.0
+    assert result.pos_err_mm < 2.0 and result.rot_err_deg < 2.0
     assert result.norm_wrench < 0.1  # balanced before the lift
     assert result.final_force_sum > 8.0  # F_ub of the built-in hand
     assert result.ticks == 40 and result.degraded_ticks == 0
