@@ -52,8 +52,8 @@ def config(plan_dir, **fields) -> BenchConfig:
 
 
 def bench_args(plan_dir, out, *extra) -> list[str]:
-    return ["bench", "--grasps", str(plan_dir), "--methods", "ours", "--offsets", "0",
-            "--engine", "mujoco", "--scenario-text", SHORT, "--workers", "1", "--no-progress",
+    return ["bench", "--grasps", str(plan_dir), "--max-grasps", "1", "--methods", "ours",
+            "--offsets", "0", "--engine", "mujoco", "--scenario-text", SHORT, "--workers", "1", "--no-progress",
             "--out", str(out), *extra]
 
 
@@ -407,3 +407,57 @@ def test_fuzzed_rows_give_exit_2_naming_the_file_line_and_field(plan_dir, tmp_pa
     assert main(bench_args(plan_dir, out, "--dry-run")) == 0
     assert "1 already in" in capsys.readouterr().out
     assert cases >= 60
+
+
+def _manifests(rng: random.Random) -> list[tuple[bool, bytes]]:
+    """(readable by bench, content) of damaged or odd manifests."""
+    valid = {"format": store.FORMAT, "runs": [{"id": "r1", "settings_hash": "s", "start": "x"}],
+             "settings": {"s": {}}, "latest_run": "r1"}
+    text = json.dumps(valid)
+    odd_run = rng.choice([{"id": []}, {"id": {"a": 1}, "settings_hash": [1]}, {},
+                          {"executor": 5, "episodes_run": "many"}])
+    return [
+        (False, text[:rng.randint(1, len(text) - 1)].encode()),
+        (False, bytes(rng.randrange(256) for _ in range(rng.randint(1, 200)))),
+        (False, text.encode()[:10] + b"\xff" + text.encode()[10:]),
+        (False, ("[" * rng.randint(2000, 200000)).encode()),
+        (False, json.dumps(rng.choice([[], [valid], 3, "manifest", None])).encode()),
+        (False, json.dumps({**valid, "format": rng.choice(["", 1, None, "coorgrasp-bench/2",
+                                                           "coorgrasp-plan/1"])}).encode()),
+        (False, json.dumps({**valid, "runs": rng.choice([5, "x", [1, 2], {}, [None]])}).encode()),
+        (False, json.dumps({**valid, "settings": rng.choice([[], "s", 1])}).encode()),
+        (True, json.dumps({**valid, "runs": [odd_run]}).encode()),
+        (True, json.dumps({**valid, "versions": rng.choice([[], "x", {"git": 5}]),
+                           "config": rng.choice([None, 5, {"seed": "x"}])}).encode()),
+    ]
+
+
+def test_fuzzed_manifests_stop_bench_with_one_line_and_never_the_report(plan_dir, tmp_path,
+                                                                        capsys):
+    rng = random.Random(1818)
+    spec = enumerate_episodes(config(plan_dir))[0]
+    cases = 0
+    for round_ in range(3):
+        for readable, content in _manifests(rng):
+            out = tmp_path / f"{round_}-{cases}"
+            out.mkdir()
+            (out / "episodes.jsonl").write_text(json.dumps(spec_row(spec)) + "\n")
+            (out / "manifest.json").write_bytes(content)
+            cases += 1
+            for args in (bench_args(plan_dir, out, "--dry-run"), bench_args(plan_dir, out)):
+                code = main(args)  # the real run has nothing to run: its row is done
+                captured = capsys.readouterr()
+                assert "Traceback" not in captured.err
+                if readable:
+                    assert code == 0, (content[:200], captured.err)
+                    continue
+                lines = captured.err.strip().splitlines()
+                assert code == 2 and len(lines) == 1, (content[:200], captured.err)
+                assert str(out / "manifest.json") in lines[0], lines[0]
+                assert "move it away" in lines[0] or "plan folder" in lines[0], lines[0]
+            if round_ == 0:  # (the report's own manifest handling is tested with the report)
+                assert main(["report", str(out), "--no-reference"]) == 0
+                capsys.readouterr()
+            if not readable:
+                assert (out / "manifest.json").read_bytes() == content  # left as it was
+    assert cases >= 30

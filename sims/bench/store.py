@@ -407,10 +407,10 @@ def foreign_rows(rows: Sequence[dict], manifest: dict | None) -> list[dict]:
     manifest."""
     manifest = manifest if isinstance(manifest, dict) else {}
     runs = [run for run in manifest.get("runs") or [] if isinstance(run, dict)]
-    run_ids = {run.get("id") for run in runs} - {None}
-    settings = set(manifest.get("settings") or {}) if isinstance(manifest.get("settings"),
-                                                                  dict) else set()
-    settings |= {run.get("settings_hash") for run in runs} - {None}
+    run_ids = {run.get("id") for run in runs if isinstance(run.get("id"), str)}
+    settings = set(manifest["settings"]) if isinstance(manifest.get("settings"), dict) else set()
+    settings |= {run.get("settings_hash") for run in runs
+                 if isinstance(run.get("settings_hash"), str)}
     legacy = manifest.get(LEGACY_KEY) if isinstance(manifest.get(LEGACY_KEY), dict) else manifest
     if isinstance(legacy.get("settings_hash"), str):
         settings.add(legacy["settings_hash"])
