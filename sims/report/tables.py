@@ -128,26 +128,27 @@ def far_line(groups: dict[tuple, dict | None]) -> str:
         for hand, method, group in far) + "."
 
 
-def table_v(rows: Sequence[dict]) -> list[str]:
-    """Markdown Table V (noise scale -> SR, Pos, Rot, Wrench, pooled over hands), or []."""
+def table_v(rows: Sequence[dict], *, far: bool = False) -> list[str]:
+    """Markdown Table V (noise scale -> SR, Pos, Rot, Wrench, pooled over hands), or []; with
+    `far`, each table's line of successes far from the target (far_line) follows it."""
     pooled = pooled_stats(rows, ("engine", "offset_cm", "method", "noise"))
     out = []
     for engine, offset in sorted({key[:2] for key in pooled}):
         keys = [key for key in pooled if key[:2] == (engine, offset)]
         if len({key[3] for key in keys}) < 2:
             continue
-        lines, far = [], {}
+        lines, far_groups = [], {}
         for method in ordered({key[2] for key in keys}, TABLE_ORDER):
             for noise in sorted({key[3] for key in keys if key[2] == method}):
                 group = pooled[(engine, offset, method, noise)]
                 lines.append([LABELS.get(method, method), f"{noise:g}", group["n"],
                               sr_cell(group)] + metric_cells(group))
-                far[(f"noise {noise:g}", method)] = group
+                far_groups[(f"noise {noise:g}", method)] = group
         out += [f"### Table V: tactile noise, {engine}, offset {offset:g} cm (all hands pooled)",
                 ""]
         out += markdown_table(["Method", "Noise scale", "n", "SR %", "Pos mm", "Rot °",
                                "Wrench"], lines)
-        out += ["", far_line(far), ""]
+        out += ["", far_line(far_groups), ""] if far else [""]
     return out
 
 

@@ -90,7 +90,7 @@ def _write_report(results: pathlib.Path, reference) -> list[pathlib.Path]:
         markdown += table_ii(stats, engine, offset, noise)
         markdown += interval_table(stats, intervals, engine, offset, noise)
     markdown += findings_table(claims)
-    noise_lines = table_v(rows)
+    noise_lines = table_v(rows, far=True)
     if noise_lines:
         markdown += ["## Table V: tactile noise", ""] + noise_lines
     paths = []
