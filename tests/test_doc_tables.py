@@ -133,3 +133,11 @@ def test_bad_block_exits_2_with_one_line(repo, capsys):
     assert doc_blocks.main(["--check", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "table='plot'" in err
+
+
+def test_same_grasps_keeps_only_grasps_run_at_every_noise_level():
+    def row(grasp, noise):
+        return {"engine": "mujoco", "offset": 0.0, "hand": "allegro", "grasp": grasp,
+                "method": "ours", "noise": noise}
+    rows = [row("g0", 0.0), row("g0", 0.5), row("g1", 0.0), row("g2", 0.5)]
+    assert doc_blocks.same_grasps(rows) == rows[:2]
