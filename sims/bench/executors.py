@@ -12,18 +12,24 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import socket
+import threading
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import wait
 
-from coorgrasp_drake.exceptions import ConfigError
+from coorgrasp_drake.exceptions import ConfigError, CoorgraspError
 from coorgrasp_drake.models import assemble_hand
 from coorgrasp_drake.models.assembly import is_prepared
-from coorgrasp_drake.sims.bench.worker import (
+from coorgrasp_drake.sims.bench.data_on_worker import (
     apply_data_environment,
-    crash_row,
-    run_task,
     temporary_environment,
+)
+from coorgrasp_drake.sims.bench.worker import (
+    check_data,
+    crash_row,
+    probe_tasks,
+    run_task,
     worker_setup,
 )
 
@@ -168,16 +174,99 @@ def _collect(worker: _LocalWorker) -> dict | None:
 
 
 # -- Ray ----------------------------------------------------------------------------------------
-def ray_module(address: str | None):
-    """The ray module, connected: this process's session, or ray.init(address=address)."""
+# How long connecting to a cluster may take (s): ray.init waits for minutes on an address
+# where no Ray head answers.
+CONNECT_TIMEOUT_S = 30.0
+# How long each node's data check may take (s): the first assembly of a hand on a node
+# compiles its models.
+CHECK_TIMEOUT_S = 600.0
+_LOCAL_ADDRESSES = (None, "", "auto", "local")
+
+
+class NodeNotReady(CoorgraspError):
+    """A Ray node cannot run the tasks: it lacks data, or the package, or did not answer."""
+
+
+def _host_port(address: str) -> tuple[str, int] | None:
+    """(host, port) of a 'host:port' or 'ray://host:port' address, else None."""
+    text = address.removeprefix("ray://")
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit():
+        return None
+    return host.strip("[]"), int(port)
+
+
+def _reachable(address: str, timeout_s: float) -> None:
+    """Raise ConfigError at once when nothing listens at the address's host and port."""
+    where = _host_port(address)
+    if where is None:
+        if address.startswith("ray://"):
+            raise ConfigError("--ray", address, "give ray://HOST:PORT (the head's Ray Client "
+                              "server, port 10001 by default)")
+        return
+    try:
+        socket.create_connection(where, timeout=min(timeout_s, 10.0)).close()
+    except OSError as error:
+        raise ConfigError("--ray", address, f"nothing answers at {where[0]}:{where[1]} "
+                          f"({error.strerror or error}); give the head node's address as "
+                          "`ray start --head` printed it (HOST:6379 by default), 'auto' on "
+                          "a node of the cluster, or 'local'") from None
+
+
+def connect_ray(address: str | None, timeout_s: float = CONNECT_TIMEOUT_S):
+    """The ray module, connected: this process's session, or ray.init(address=address)
+    within `timeout_s`.
+
+    Raises:
+        ConfigError: Ray is not installed, a ray:// address without Ray Client, nothing
+            answers at the address, or no cluster answered within `timeout_s`.
+    """
     try:
         import ray  # imported here: an optional dependency (the "cluster" extra)
     except ImportError:
         raise ConfigError("--ray", address, "Ray is not installed: pip install "
                           "'coorgrasp-drake[cluster]' (or run without --ray)") from None
-    if not ray.is_initialized():
-        ray.init(address=address)
+    if ray.is_initialized():
+        return ray
+    if address not in _LOCAL_ADDRESSES:
+        _reachable(address, timeout_s)
+    outcome: dict = {}
+
+    def init() -> None:
+        try:
+            ray.init(address=address or None)
+        except BaseException as error:  # noqa: BLE001 - reported by the caller's thread
+            outcome["error"] = error
+
+    thread = threading.Thread(target=init, name="coorgrasp-ray-connect", daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    if thread.is_alive():
+        raise ConfigError("--ray", address, f"no Ray cluster answered within {timeout_s:.0f} s "
+                          "(something else listens there, or the cluster is starting); give "
+                          "the head node's GCS address (HOST:6379 by default)")
+    if "error" in outcome:
+        raise ConfigError("--ray", address, _connect_hint(address, outcome["error"])) from None
     return ray
+
+
+def _connect_hint(address: str | None, error: BaseException) -> str:
+    """What to do about a failed ray.init (one line)."""
+    text = " ".join(f"{type(error).__name__}: {error}".split())[:300]
+    if "ray[client]" in text:
+        return ("ray:// addresses need Ray Client: pip install 'ray[client]' (the same Ray "
+                "version as the cluster), or give the head's GCS address HOST:6379 from a "
+                "machine that reaches it")
+    if "Authentication" in type(error).__name__ or "token" in text.lower():
+        return ("the cluster uses token authentication and this machine has no matching "
+                "token: copy the head's token (`ray get-auth-token` there) to ~/.ray/auth_token "
+                f"or to the file $RAY_AUTH_TOKEN_PATH names ({text})")
+    return f"cannot connect ({text})"
+
+
+def ray_module(address: str | None):
+    """The ray module, connected (`connect_ray`)."""
+    return connect_ray(address)
 
 
 def ray_cores(address: str | None) -> int | None:
@@ -185,17 +274,69 @@ def ray_cores(address: str | None) -> int | None:
     return int(ray_module(address).cluster_resources().get("CPU", 0)) or None
 
 
+def worker_nodes(ray) -> list[dict]:
+    """The alive nodes that can run a one-CPU task: {'id', 'host'} each."""
+    return [{"id": node["NodeID"], "host": node.get("NodeManagerAddress") or "?"}
+            for node in ray.nodes()
+            if node.get("Alive") and node.get("Resources", {}).get("CPU", 0) >= 1]
+
+
+def check_nodes(ray, check: Callable[[list[dict]], list[str]], sample: list[dict],
+                what: str = "episodes", timeout_s: float = CHECK_TIMEOUT_S) -> None:
+    """Run `check(sample)` once on every worker node (a one-CPU task pinned to the node);
+    raise NodeNotReady naming the first node that lacks something, before any task is sent.
+
+    A node that lacks the data would otherwise fail each of its tasks at once and so take
+    most of them.
+    """
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    nodes = worker_nodes(ray)
+    if not nodes:
+        raise NodeNotReady("the Ray cluster has no alive node with a CPU; start a worker node "
+                           "(`ray start --address HEAD:6379`) or give the head CPUs")
+    remote = ray.remote(num_cpus=1, max_retries=0)(check)
+    refs = {remote.options(scheduling_strategy=NodeAffinitySchedulingStrategy(
+        node["id"], soft=False)).remote(sample): node for node in nodes}
+    ready, waiting = ray.wait(list(refs), num_returns=len(refs), timeout=timeout_s)
+    for ref in ready:
+        node = refs[ref]
+        try:
+            problems = ray.get(ref)
+        except Exception as error:  # noqa: BLE001 - the check itself could not run there
+            problems = [f"the package's code cannot run there ({type(error).__name__}: "
+                        f"{error}); install coorgrasp-drake on every node (docs/cli.md)"]
+        if problems:
+            lacks = "; ".join(_one_line(problem, 200) for problem in problems)
+            raise NodeNotReady(f"Ray node {node['host']} (node id {node['id'][:12]}) cannot run "
+                               f"these {what}: {lacks}; give every node the package and the "
+                               "data (see docs/cli.md) or remove the node")
+    if waiting:
+        ray.cancel(waiting[0], force=True)
+        node = refs[waiting[0]]
+        raise NodeNotReady(f"Ray node {node['host']} (node id {node['id'][:12]}) did not finish "
+                           f"the data check within {timeout_s:.0f} s (no free CPU, or its "
+                           "workers cannot start); free or remove the node")
+
+
+def _one_line(text: str, limit: int = 600) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def run_ray(tasks: Sequence[dict], address: str | None,
             episodes_per_worker: int = EPISODES_PER_WORKER) -> Iterator[dict]:
     """Rows of `tasks` as they finish, as Ray tasks (one CPU each) on the cluster at `address`.
 
-    Uses the Ray session of this process if one is initialized, else
-    `ray.init(address=address)`. A Ray worker process is replaced after
-    `episodes_per_worker` tasks (0: never), as the local workers are. The data
-    (dgn_subset, Menagerie) must be readable on every node; a worker that lacks
-    COORGRASP_DGN_ROOT or MENAGERIE_ROOT gets the driver's paths if they exist there.
+    Uses the Ray session of this process if one is initialized, else `connect_ray`.
+    Every worker node is checked first (`worker.check_data`: the hands and one object
+    per hand, found by the node's own data roots); a node that lacks them stops the run
+    before any episode is sent (NodeNotReady). A Ray worker process is replaced after
+    `episodes_per_worker` tasks (0: never), as the local workers are.
     """
     ray = ray_module(address)
+    if tasks:
+        check_nodes(ray, check_data, probe_tasks(list(tasks)))
     remote = ray.remote(num_cpus=1, max_retries=0, max_calls=episodes_per_worker)(run_task)
     yield from ray_as_completed(ray, remote, tasks, lambda task, error: crash_row(
         task, f"the Ray task failed: {type(error).__name__}: {error}"))

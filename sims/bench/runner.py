@@ -30,6 +30,7 @@ from coorgrasp_drake.exceptions import ConfigError
 from coorgrasp_drake.sims.bench.executors import (
     EPISODES_PER_WORKER,
     WORKER_MEMORY_MB,
+    connect_ray,
     prepare_hands,
     ray_cores,
     run_local,
@@ -97,6 +98,8 @@ def run_benchmark(config: BenchConfig, out, *, workers: int | None = None,
     check_results_folder(out)
     config = normalized(config)
     specs = enumerate_episodes(config)
+    if use_ray:  # connect, or fail in seconds, before the results folder is locked
+        connect_ray(ray_address)
     with results_lock(out):
         return _run(config, specs, out, workers=workers, ray_address=ray_address,
                     use_ray=use_ray, force=force, retry_errors=retry_errors, progress=progress,

@@ -1,7 +1,8 @@
 """The worker side of a benchmark: one task (an EpisodeSpec's dict) in, one result row out.
 
 `run_task` runs in a local worker process or a Ray task: it sets one BLAS
-thread, takes the driver's data paths where the worker has none, builds the
+thread, takes the driver's data paths where the worker has none, finds the
+plan's object by this machine's data roots (`data_on_worker`), builds the
 episode's scenario from the shared base, runs the episode (each hand is
 assembled once per process) and returns the JSONL row, never raising: a
 failure is a row with status 'error' and the message.
@@ -9,21 +10,23 @@ failure is a row with status 'error' and the message.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import os
-import pathlib
 import platform
 import resource
 import time
 import traceback
 
-from coorgrasp_drake import data_paths
-from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
 from coorgrasp_drake.models import AssembledHand, assemble_hand
-from coorgrasp_drake.models.cache import CACHE_ENV
+from coorgrasp_drake.models.objects import load_object
 from coorgrasp_drake.plan_io import plan_from_json
 from coorgrasp_drake.runtime import single_threaded_blas
+from coorgrasp_drake.sims.bench.data_on_worker import (
+    apply_data_environment,
+    driver_environment,
+    local_plan,
+)
 from coorgrasp_drake.sims.bench.spec import BenchConfig, base_scenario
 from coorgrasp_drake.sims.bench.store import json_safe
 from coorgrasp_drake.sims.episode import run_episode
@@ -57,37 +60,9 @@ def _assembled_hand(name: str, sensing: str) -> AssembledHand:
 
 
 def data_environment(config: BenchConfig) -> dict[str, str]:
-    """Where this process finds the data (absolute), for workers that have no setting of their own.
-
-    A worker on another Ray node, or started in another working directory,
-    would otherwise not find the dgn_subset (hand models, objects), Menagerie or
-    the cache; the data rule (coorgrasp_drake.data_paths) is applied here once.
-    """
-    env = data_paths.data_environment()
-    if os.environ.get(CACHE_ENV):
-        env[CACHE_ENV] = str(pathlib.Path(os.environ[CACHE_ENV]).resolve())
-    if config.dgn_root:
-        env[data_paths.DGN_ROOT_VARIABLE] = str(data_paths.dgn_root(config.dgn_root).resolve())
-    return env
-
-
-def apply_data_environment(env: dict[str, str]) -> None:
-    """Set the data variables this worker lacks, where the path exists on this machine."""
-    for name, value in env.items():
-        if not os.environ.get(name) and pathlib.Path(value).exists():
-            os.environ[name] = value
-
-
-@contextlib.contextmanager
-def temporary_environment(env: dict[str, str]):
-    """`apply_data_environment` for the duration of a block (this process keeps its own)."""
-    saved = dict(os.environ)
-    apply_data_environment(env)
-    try:
-        yield
-    finally:
-        os.environ.clear()
-        os.environ.update(saved)
+    """Where this process finds the data, for the workers (`data_on_worker.driver_environment`
+    with the config's --dgn-root)."""
+    return driver_environment(config.dgn_root)
 
 
 def _scenario(task: dict) -> GraspScenario:
@@ -104,7 +79,7 @@ def _scenario(task: dict) -> GraspScenario:
 def _execute(task: dict) -> EpisodeResult:
     """run_episode for one task; raises on what happens before the episode runs."""
     scenario = _scenario(task)
-    grasp = plan_from_json(task["plan"], where=task["grasp"])
+    grasp = plan_from_json(local_plan(task["plan"], task.get("env", {})), where=task["grasp"])
     hand = _assembled_hand(scenario.hand, scenario.sensing)
     return run_episode(scenario, grasp=grasp, hand=hand)
 
@@ -155,3 +130,39 @@ def run_task(task: dict) -> dict:
         result = error_result(task, f"{type(error).__name__}: {error}\n"
                               f"{traceback.format_exc(limit=4)}", time.perf_counter() - start)
     return bench_row(task, result, time.perf_counter() - start)
+
+
+def probe_tasks(tasks: list[dict]) -> list[dict]:
+    """What `check_data` needs of a run: the first task of every hand (its hand, sensing
+    and object), without the plans of the others."""
+    first: dict[str, dict] = {}
+    for task in tasks:
+        first.setdefault(task["hand"], task)
+    return list(first.values())
+
+
+def check_data(tasks: list[dict]) -> list[str]:
+    """On one worker: what it lacks to run `tasks` (`probe_tasks`): every hand assembled
+    and every object found and loaded; [] when it has everything. Never raises."""
+    worker_setup()
+    problems = []
+    for task in tasks:
+        apply_data_environment(task.get("env", {}))
+        try:
+            scenario = _scenario(task)
+            _assembled_hand(scenario.hand, scenario.sensing)
+        except Exception as error:  # noqa: BLE001 - reported, the run stops
+            problems.append(_problem(error))
+        try:
+            grasp = plan_from_json(local_plan(task["plan"], task.get("env", {})),
+                                   where=task["grasp"])
+            load_object(grasp.object, grasp.object_scale)
+        except Exception as error:  # noqa: BLE001 - reported, the run stops
+            problems.append(f"the object of {task['hand']} grasp {task['grasp']}: "
+                            f"{_problem(error)}")
+    return problems
+
+
+def _problem(error: Exception) -> str:
+    """An error as a problem line: the package's own messages say what is wrong."""
+    return str(error) if isinstance(error, CoorgraspError) else f"{type(error).__name__}: {error}"

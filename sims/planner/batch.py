@@ -20,7 +20,9 @@ objects finish. With an output folder DIR:
                              planning raised gets none: a rerun tries it again).
 
 Workers: `workers` local processes (spawned; one object at a time each; one BLAS
-thread), or Ray tasks with `ray_address` (as `coorgrasp bench --ray`).
+thread), or Ray tasks with `ray_address` (as `coorgrasp bench --ray`): the tasks carry
+this machine's data roots for nodes that have none of their own, and every node is
+checked once (the hand, one object) before any object is sent.
 """
 
 from __future__ import annotations
@@ -38,9 +40,15 @@ from tqdm import tqdm
 
 from coorgrasp_drake.exceptions import ConfigError, InvalidInput
 from coorgrasp_drake.json_files import read_json
-from coorgrasp_drake.models.object_sets import DGN_SET, ObjectSpec, parse_object_set
+from coorgrasp_drake.models.object_sets import (
+    DGN_SET,
+    ObjectSpec,
+    parse_object_set,
+    resolve_object,
+)
 from coorgrasp_drake.plan_io import PlannedGrasp
 from coorgrasp_drake.runtime import single_threaded_blas
+from coorgrasp_drake.sims.bench.data_on_worker import apply_data_environment, driver_environment
 from coorgrasp_drake.sims.planner.config import PlannerConfig
 from coorgrasp_drake.sims.planner.plan_files import (
     grasp_from_json,
@@ -220,13 +228,10 @@ def plan_one(task: dict) -> dict:
     """Plan one object (a worker's job): the ObjectResult as a dict; never raises."""
     if not _PLANNERS:
         single_threaded_blas()
+    apply_data_environment(task.get("env", {}))
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     try:
-        config = PlannerConfig(**task["config"])
-        key = (task["hand"], task["seed"], config.digest())
-        if key not in _PLANNERS:
-            _PLANNERS[key] = GraspPlanner(task["hand"], config, task["seed"])
-        planner = _PLANNERS[key]
+        planner = _planner(task)
         report = planner.plan(target_from_spec(task["object_id"], task["view"], task["seed"]),
                               task["per_object"])
         result = ObjectResult(report.object_id, [planned_json(g) for g in report.grasps],
@@ -240,6 +245,32 @@ def plan_one(task: dict) -> dict:
     return dc.asdict(result)
 
 
+def _planner(task: dict) -> GraspPlanner:
+    """The task's planner, built once per process (hand, seed and settings)."""
+    config = PlannerConfig(**task["config"])
+    key = (task["hand"], task["seed"], config.digest())
+    if key not in _PLANNERS:
+        _PLANNERS[key] = GraspPlanner(task["hand"], config, task["seed"])
+    return _PLANNERS[key]
+
+
+def check_planning_data(tasks: list[dict]) -> list[str]:
+    """On one worker: what it lacks to plan `tasks` (the hand, and the first task's object
+    resolved by its id); [] when it has everything. Never raises."""
+    problems = []
+    for task in tasks[:1]:
+        apply_data_environment(task.get("env", {}))
+        try:
+            _planner(task)
+        except Exception as error:  # noqa: BLE001 - reported, the run stops
+            problems.append(f"hand {task['hand']!r}: {type(error).__name__}: {error}")
+        try:
+            resolve_object(task["object_id"])
+        except Exception as error:  # noqa: BLE001 - reported, the run stops
+            problems.append(f"object {task['object_id']!r}: {type(error).__name__}: {error}")
+    return problems
+
+
 def _local(tasks: Sequence[dict], workers: int) -> Iterator[dict]:
     if workers <= 1 or len(tasks) <= 1:
         for task in tasks:
@@ -251,9 +282,11 @@ def _local(tasks: Sequence[dict], workers: int) -> Iterator[dict]:
 
 
 def _ray(tasks: Sequence[dict], address: str) -> Iterator[dict]:
-    from coorgrasp_drake.sims.bench.executors import ray_as_completed, ray_module
+    from coorgrasp_drake.sims.bench.executors import check_nodes, ray_as_completed, ray_module
 
     ray = ray_module(address)
+    if tasks:
+        check_nodes(ray, check_planning_data, list(tasks[:1]), what="objects")
     remote = ray.remote(num_cpus=1, max_retries=0)(plan_one)
     yield from ray_as_completed(ray, remote, tasks, lambda task, error: dc.asdict(ObjectResult(
         task["object_id"], [], 0, {"error": 1}, {}, 0.0, 0.0,
@@ -309,6 +342,10 @@ def plan_object_set(hand: str, objects: str | Sequence[str], per_object: int, ou
         raise InvalidInput(f"workers (--workers) must be >= 1, got {workers}")
     specs = request.specs()
     GraspPlanner(hand, request.config, seed)  # a bad hand fails here, not in every worker
+    if ray_address is not None:  # connect, or fail in seconds, before writing to `out`
+        from coorgrasp_drake.sims.bench.executors import connect_ray
+
+        connect_ray(ray_address)
     out_path = pathlib.Path(out) if out is not None else None
     results: dict[str, ObjectResult] = {}
     resumed = []
@@ -321,8 +358,10 @@ def plan_object_set(hand: str, objects: str | Sequence[str], per_object: int, ou
                 results[spec.id] = done
                 resumed.append(spec.id)
     config_json = dc.asdict(request.config)
+    env = driver_environment() if ray_address is not None else {}  # a node's data roots
     tasks = [{"hand": hand, "object_id": s.id, "per_object": per_object, "view": view,
-              "seed": seed, "config": config_json} for s in specs if s.id not in results]
+              "seed": seed, "config": config_json, "env": env}
+             for s in specs if s.id not in results]
     n_workers = max(1, min(workers, len(tasks)))
     start = time.perf_counter()
     rows = _ray(tasks, ray_address) if ray_address is not None else _local(tasks, n_workers)
