@@ -89,7 +89,7 @@ class ObjectDescription:
                                    f"lengths in m, {low:g} to {high:g}, got "
                                    f"{_brief(list(self.size))}")
         else:
-            raise InvalidInput(f"object 'shape' {_brief(self.shape)} is unknown; use one of "
+            raise InvalidInput(f"object 'shape' {_short_repr(self.shape)} is unknown; use one of "
                                f"{', '.join(PRIMITIVES)} or give 'mesh_dir'")
 
     @staticmethod
@@ -230,7 +230,7 @@ def _plan_from_json(data: dict, base: pathlib.Path | None, where: str) -> Planne
         values = _require(data, pose, where)
         if isinstance(values, list) and len(values) != len(names):
             raise _field_error(where, pose, values, f"{pose} must have one value per joint "
-                               f"({len(names)} joint_names), got {len(values)}")
+                               f"({len(names)}), got {len(values)}")
         poses.append(_numbers(values, where, pose, len(names), -MAX_JOINT_VALUE,
                               MAX_JOINT_VALUE, unit="m or rad"))
     plan = GraspPlan(tuple(names), *poses, name=name)

@@ -131,6 +131,7 @@ def read_user_yaml(text: str, where: str = "yaml data"):
         _expanded_size(node, {}, 0, where)
         return loader.construct_document(node)
     except yaml.YAMLError as error:
+        error = _python_parser_error(text) or error  # LibYAML's marks can point past the end
         mark = getattr(error, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(error, "problem", None) or type(error).__name__
@@ -141,6 +142,18 @@ def read_user_yaml(text: str, where: str = "yaml data"):
                            "settings file needs a few") from None
     finally:
         loader.dispose()
+
+
+def _python_parser_error(text: str):
+    """The error PyYAML's pure-Python parser gives for `text` (None if it gives none)."""
+    try:
+        for _ in yaml.parse(text, Loader=yaml.SafeLoader):
+            pass
+    except yaml.YAMLError as error:
+        return error
+    except RecursionError:
+        return None
+    return None
 
 
 def read_user_text(path) -> str:

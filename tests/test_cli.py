@@ -80,8 +80,8 @@ def test_bad_demo_input_is_one_line_and_exit_2(tmp_path, args, fragments):
 
 @pytest.mark.parametrize("name, fragments", [
     ("syntax", ["not valid JSON"]), ("missing", ["missing field 'q_grasp'"]),
-    ("nan", ["q_grasp must be finite"]), ("names", ["f1_pip", "give every joint"]),
-    ("length", ["one value per joint (13)"]), ("text", ["could not convert", "text.json"])])
+    ("nan", ["'q_grasp[7]'", "NaN"]), ("names", ["f1_pip", "give every joint"]),
+    ("length", ["one value per joint (13)"]), ("text", ["'q_grasp[0]'", "text.json"])])
 def test_bad_plan_files_are_one_line_and_exit_2(tmp_path, bad_plans, name, fragments):
     one_line_error(run_cli("demo", "--plan", bad_plans / f"{name}.json", cwd=tmp_path),
                    *fragments)
