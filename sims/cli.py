@@ -67,6 +67,7 @@ from coorgrasp_drake.sims.plots import plot_episode
 from coorgrasp_drake.sims.report import default_reference, write_report
 from coorgrasp_drake.sims.scenario import GraspScenario, load_scenario
 from coorgrasp_drake.sims.units import parse_offset
+from coorgrasp_drake.yaml_input import read_user_yaml_file
 
 EXIT_OK, EXIT_NOT_ALL_WELL, EXIT_BAD_INPUT = 0, 1, 2
 MAX_MESSAGE_CHARS = 600  # an error or warning line is cut to this
@@ -310,9 +311,10 @@ def plan(args) -> int:
     if run.summary()["grasps"] == 0:
         summary = "\n".join(line for line in summary.splitlines()
                             if "coorgrasp bench --grasps" not in line)
-        summary += (f"\n  no grasps in {args.out}: nothing for bench to run. Try more attempts "
-                    "(--planner-text '{give_up_after: 2000, max_attempts: 4000}'), other "
-                    "objects, or another hand; the rejections above say what failed")
+        budget = "" if "gave up after" in summary else (
+            "more attempts (--planner-text '{give_up_after: 2000, max_attempts: 4000}'), ")
+        summary += (f"\n  no grasps in {args.out}: nothing for bench to run. Try {budget}other "
+                    "objects or another hand; the rejections above say what failed")
     print(summary)
     failed = [r for r in run.objects.values() if r.error]
     for result in failed[:3]:
@@ -327,7 +329,11 @@ def scenario_from_args(args) -> tuple[GraspScenario, PlannedGrasp]:
     The hand is --hand, else the scenario's own if it names a plan, else the plan's.
     """
     if args.scenario:
-        scenario = load_scenario(filename=args.scenario, child_name=args.scenario_name)
+        name = args.scenario_name
+        if name is None:  # a file of named entries runs its Defaults, a flat file itself
+            document = read_user_yaml_file(args.scenario)
+            name = "Defaults" if isinstance(document, dict) and "Defaults" in document else None
+        scenario = load_scenario(filename=args.scenario, child_name=name)
     else:
         scenario = load_scenario(child_name=args.scenario_name or "Defaults")
     scenario = load_scenario(data=args.scenario_text, defaults=scenario, where="--scenario-text")
@@ -407,6 +413,10 @@ def demo(args) -> int:
         from coorgrasp_drake.models import assemble_hand
 
         check_plan_fits(grasp, assemble_hand(scenario.hand, sensing=scenario.sensing))
+        if grasp.object.shape == "mesh" and not pathlib.Path(grasp.object.mesh_dir).is_dir():
+            raise CoorgraspError(f"{grasp.source or grasp.name}: field 'object.mesh_dir' = "
+                                 f"{grasp.object.mesh_dir!r} is not a folder; give the folder "
+                                 "holding convex_piece_*.obj")
         print(f"ok: {grasp.name} on {scenario.hand} ({scenario.engine}): the scenario and the "
               "plan are valid (--check: not run)")
         return EXIT_OK

@@ -30,7 +30,8 @@ def parse_offset(text: str, flag: str = "--offset") -> float:
         raise ConfigError(flag, text, "give a distance in m or with a unit: 0.02, 2cm or "
                           "20mm") from None
     if not math.isfinite(value) or value < 0:
-        raise ConfigError(flag, text, "an offset is a distance >= 0")
+        raise ConfigError(flag, text, "an offset is a distance >= 0; its direction is set "
+                          "apart (demo --direction 0..7, 45 deg apart; bench runs all 8)")
     if value > MAX_OFFSET:
         hint = f"; did you mean {text}cm?" if not unit and value / 100 <= MAX_OFFSET else ""
         raise ConfigError(flag, text, f"{value:g} m is beyond the workspace (at most "

@@ -220,3 +220,14 @@ def test_a_plan_run_without_grasps_does_not_point_at_bench(capsys, tmp_path):
     assert " 0 grasps accepted" in out, out
     assert "coorgrasp bench --grasps" not in out
     assert "no grasps in" in out and "--planner-text" in out
+
+
+def test_a_scenario_file_of_entries_runs_its_defaults(capsys, tmp_path):
+    """Before: without --scenario-name the file's 'Defaults' entry was an unknown key."""
+    entries, flat = tmp_path / "entries.yaml", tmp_path / "flat.yaml"
+    entries.write_text("Defaults: {noise: .nan}\nOther: {}\n")
+    flat.write_text("noise: 0.1\n")
+    one_line(capsys, "demo", "--check", "--scenario", entries, fragments=(str(entries),
+                                                                          "'noise'"))
+    code, out, err = run(capsys, "demo", "--check", "--scenario", flat)
+    assert code == 0 and "valid" in out, err
