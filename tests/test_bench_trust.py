@@ -53,8 +53,8 @@ def config(plan_dir, **fields) -> BenchConfig:
 
 def bench_args(plan_dir, out, *extra) -> list[str]:
     return ["bench", "--grasps", str(plan_dir), "--max-grasps", "1", "--methods", "ours",
-            "--offsets", "0", "--engine", "mujoco", "--scenario-text", SHORT, "--workers", "1", "--no-progress",
-            "--out", str(out), *extra]
+            "--offsets", "0", "--engine", "mujoco", "--scenario-text", SHORT, "--workers", "1",
+            "--no-progress", "--out", str(out), *extra]
 
 
 def spec_row(spec, status="success", **fields) -> dict:
@@ -461,3 +461,23 @@ def test_fuzzed_manifests_stop_bench_with_one_line_and_never_the_report(plan_dir
             if not readable:
                 assert (out / "manifest.json").read_bytes() == content  # left as it was
     assert cases >= 30
+
+
+def test_provenance_without_git_or_a_checkout_is_none_and_the_package_version(monkeypatch):
+    from coorgrasp_drake.sims.bench import provenance
+
+    provenance.source_revision.cache_clear()
+    try:
+        monkeypatch.setattr(provenance, "_checkout_root", lambda: None)  # installed copy
+        assert provenance.source_revision() == {"commit": None, "dirty": None}
+        provenance.source_revision.cache_clear()
+        monkeypatch.setattr(provenance, "_checkout_root", lambda: ROOT)
+        monkeypatch.setenv("PATH", "/nonexistent")  # no git
+        assert provenance.source_revision() == {"commit": None, "dirty": None}
+        row = provenance.row_provenance("drake")
+        assert row["commit"] is None and row["package_version"] == \
+            provenance.package_version("coorgrasp-drake") is not None
+    finally:
+        provenance.source_revision.cache_clear()
+    monkeypatch.setenv("OPENBLAS_CORETYPE", "SkylakeX")  # recorded as set, not acted on
+    assert provenance.fp_environment()["OPENBLAS_CORETYPE"] == "SkylakeX"
