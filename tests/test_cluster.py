@@ -389,3 +389,46 @@ def test_wrong_addresses_fail_fast_with_one_line(site):
             assert words in line, line
             assert time.monotonic() - start < 60
             assert not (out / ".lock").exists()  # the folder was not locked, nor made
+
+
+def _package_hidden(root: pathlib.Path) -> str:
+    """The node's mounts of the data test, and the package's editable install emptied."""
+    import site as python_site
+
+    hooks = [p for folder in python_site.getsitepackages()
+             for p in pathlib.Path(folder).glob("__editable__*coorgrasp*.pth")]
+    return "\n".join([_hidden(root, bind=True), *(f"mount --bind /dev/null {p}" for p in hooks)])
+
+
+def _shipped_package(root: pathlib.Path) -> pathlib.Path:
+    """The package as a wheel installs it (pyproject's package-dir), from this checkout."""
+    repo = pathlib.Path(__file__).resolve().parents[1]
+    target = root / "shipped" / "coorgrasp_drake"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(repo / "coorgrasp_drake", target, ignore=ignore)
+    for folder in ("systems", "models", "sims"):
+        shutil.copytree(repo / folder, target / folder, ignore=ignore)
+    return target
+
+
+def test_package_shipped_to_a_node_without_it(site, local_runs):
+    """A node without the package: one line saying to install it; with the package as a
+    runtime_env py_modules ($COORGRASP_RAY_RUNTIME_ENV) the rows equal the local run's."""
+    bench_local, _ = local_runs
+    shipped = _shipped_package(site)
+    with LocalCluster(site, _node_data(site), _package_hidden(site)) as cluster:
+        env = _driver_env(site, cluster)
+        missing = _coorgrasp(["bench", *ALLEGRO, "--ray", cluster.address, "--no-progress",
+                              "--out", str(site / "bench_nopackage")], env, site,
+                             cluster=cluster)
+        line = _error_line(missing)
+        assert "Ray node 127.0.0.1" in line and "install coorgrasp-drake" in line, line
+        env["COORGRASP_RAY_RUNTIME_ENV"] = json.dumps({"py_modules": [str(shipped)]})
+        bench = _coorgrasp(["bench", *ALLEGRO, "--ray", cluster.address, "--no-progress",
+                            "--out", str(site / "bench_shipped")], env, site, cluster=cluster)
+        assert bench.returncode == 0, bench.stderr[-3000:] + cluster.logs()
+    rows = [json.loads(line) for line in
+            (site / "bench_shipped" / "episodes.jsonl").read_text().splitlines()]
+    assert all(row["commit"] is None for row in rows)  # an installed copy, not the checkout
+    assert _rows(site / "bench_shipped") == _rows(bench_local), \
+        _differences(_rows(site / "bench_shipped"), _rows(bench_local))

@@ -12,11 +12,16 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
+import pathlib
+import re
 import socket
 import threading
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import wait
+
+import yaml
 
 from coorgrasp_drake.exceptions import ConfigError, CoorgraspError
 from coorgrasp_drake.models import assemble_hand
@@ -181,6 +186,9 @@ CONNECT_TIMEOUT_S = 30.0
 # compiles its models.
 CHECK_TIMEOUT_S = 600.0
 _LOCAL_ADDRESSES = (None, "", "auto", "local")
+# A Ray runtime_env for this run's workers (JSON text, or a .json / .yaml file holding it),
+# e.g. the package as py_modules for nodes that do not have it installed (docs/cli.md).
+RUNTIME_ENV_VARIABLE = "COORGRASP_RAY_RUNTIME_ENV"
 
 
 class NodeNotReady(CoorgraspError):
@@ -213,13 +221,41 @@ def _reachable(address: str, timeout_s: float) -> None:
                           "a node of the cluster, or 'local'") from None
 
 
+def runtime_env() -> dict | None:
+    """The runtime_env that $COORGRASP_RAY_RUNTIME_ENV gives (JSON text or a file), or None.
+
+    Raises:
+        ConfigError: it is not a JSON / YAML mapping, or names a file that cannot be read.
+    """
+    text = os.environ.get(RUNTIME_ENV_VARIABLE, "").strip()
+    if not text:
+        return None
+    source = text
+    if not text.startswith("{"):
+        try:
+            text = pathlib.Path(text).expanduser().read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ConfigError(RUNTIME_ENV_VARIABLE, source, f"cannot read it ({error}); give a "
+                              "JSON mapping or a .json/.yaml file holding one") from None
+    try:
+        value = yaml.safe_load(text)  # JSON is YAML
+    except yaml.YAMLError as error:
+        raise ConfigError(RUNTIME_ENV_VARIABLE, source, "not JSON or YAML "
+                          f"({' '.join(str(error).split())[:200]})") from None
+    if not isinstance(value, dict):
+        raise ConfigError(RUNTIME_ENV_VARIABLE, source, "give a mapping such as "
+                          '\'{"py_modules": ["/path/to/coorgrasp_drake"]}\'')
+    return value
+
+
 def connect_ray(address: str | None, timeout_s: float = CONNECT_TIMEOUT_S):
     """The ray module, connected: this process's session, or ray.init(address=address)
-    within `timeout_s`.
+    within `timeout_s`, with the runtime_env of $COORGRASP_RAY_RUNTIME_ENV if set.
 
     Raises:
         ConfigError: Ray is not installed, a ray:// address without Ray Client, nothing
-            answers at the address, or no cluster answered within `timeout_s`.
+            answers at the address, no cluster answered within `timeout_s`, or a bad
+            $COORGRASP_RAY_RUNTIME_ENV.
     """
     try:
         import ray  # imported here: an optional dependency (the "cluster" extra)
@@ -228,13 +264,14 @@ def connect_ray(address: str | None, timeout_s: float = CONNECT_TIMEOUT_S):
                           "'coorgrasp-drake[cluster]' (or run without --ray)") from None
     if ray.is_initialized():
         return ray
+    environment = runtime_env()
     if address not in _LOCAL_ADDRESSES:
         _reachable(address, timeout_s)
     outcome: dict = {}
 
     def init() -> None:
         try:
-            ray.init(address=address or None)
+            ray.init(address=address or None, runtime_env=environment)
         except BaseException as error:  # noqa: BLE001 - reported by the caller's thread
             outcome["error"] = error
 
@@ -304,8 +341,8 @@ def check_nodes(ray, check: Callable[[list[dict]], list[str]], sample: list[dict
         try:
             problems = ray.get(ref)
         except Exception as error:  # noqa: BLE001 - the check itself could not run there
-            problems = [f"the package's code cannot run there ({type(error).__name__}: "
-                        f"{error}); install coorgrasp-drake on every node (docs/cli.md)"]
+            problems = ["it cannot run this package's code: install coorgrasp-drake on every "
+                        f"node, or ship it with ${RUNTIME_ENV_VARIABLE} ({_cause(error)})"]
         if problems:
             lacks = "; ".join(_one_line(problem, 200) for problem in problems)
             raise NodeNotReady(f"Ray node {node['host']} (node id {node['id'][:12]}) cannot run "
@@ -317,6 +354,14 @@ def check_nodes(ray, check: Callable[[list[dict]], list[str]], sample: list[dict
         raise NodeNotReady(f"Ray node {node['host']} (node id {node['id'][:12]}) did not finish "
                            f"the data check within {timeout_s:.0f} s (no free CPU, or its "
                            "workers cannot start); free or remove the node")
+
+
+def _cause(error: BaseException) -> str:
+    """The last line of a Ray task error that names an exception (the root cause)."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(error))
+    lines = [line.strip() for line in text.splitlines()
+             if re.match(r"\s*\w+(Error|Exception)", line)]
+    return _one_line(lines[-1] if lines else f"{type(error).__name__}: {text}", 160)
 
 
 def _one_line(text: str, limit: int = 600) -> str:
