@@ -31,6 +31,8 @@ NUMBERS = ("pos_err_mm", "rot_err_deg", "norm_wrench", "final_force_sum", "lift_
            "wall_s", "sim_s", "build_s", "solver_ms_mean", "solver_ms_median",
            "balance_ms_mean", "real_time_factor", "worker_s", "peak_rss_mb", "finished_unix")
 BOOLEANS = ("success", "dirty")
+_TYPED = frozenset((*REQUIRED_TEXT, *REQUIRED_NUMBERS, "status", "direction", *TEXT, *INTEGERS,
+                    *NUMBERS, *BOOLEANS))
 MAX_NUMBER = 1e300  # larger (or 400-digit integers) is damage, not a measurement
 
 
@@ -52,30 +54,43 @@ def _show(value) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _check_values(row: dict) -> tuple[str, str] | None:
-    """Every nested value finite and every text Unicode (iteratively: rows may nest deep)."""
-    stack = [(key, value) for key, value in row.items()]
-    while stack:
-        field, value = stack.pop()
-        top = field.split(".")[0].split("[")[0]
-        if isinstance(value, dict):
-            stack += [(f"{field}.{k}", v) for k, v in value.items()]
-            keys = list(value)
-        elif isinstance(value, list):
-            stack += [(f"{field}[{i}]", v) for i, v in enumerate(value)]
-            keys = []
-        else:
-            keys = [value] if isinstance(value, str) else []
-            if isinstance(value, float | int) and not isinstance(value, bool) \
-                    and not _number(value):
-                return top, f"is {_show(value)}, not a finite number"
-        for text in [field, *keys]:
-            if isinstance(text, str):
-                try:
-                    text.encode("utf-8")
-                except UnicodeEncodeError:
-                    return top, "holds text that is not valid Unicode (a lone surrogate)"
+def _bad_value(value) -> str | None:
+    """What is wrong with one scalar (None if nothing)."""
+    if isinstance(value, str):
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            return "holds text that is not valid Unicode (a lone surrogate)"
+    elif isinstance(value, float | int) and not isinstance(value, bool) and not _number(value):
+        return f"is {_show(value)}, not a finite number"
     return None
+
+
+def _check_values(row: dict) -> tuple[str, str] | None:
+    """Every value the typed checks do not cover (unknown fields, nested values) finite and
+    every text Unicode; iteratively, as rows may nest deep."""
+    for field, value in row.items():
+        if field in _TYPED and not isinstance(value, dict | list):
+            continue  # the typed checks cover it
+        problem = _bad_value(field)
+        if problem is not None:
+            return _show(field), problem
+        stack = [value]
+        while stack:
+            item = stack.pop()
+            if isinstance(item, dict):
+                stack += list(item.keys()) + list(item.values())
+            elif isinstance(item, list):
+                stack += item
+            else:
+                problem = _bad_value(item)
+                if problem is not None:
+                    return field, problem
+    return None
+
+
+def _text(value) -> bool:
+    return isinstance(value, str) and _bad_value(value) is None
 
 
 def check_row(row) -> tuple[str, str] | None:
@@ -86,8 +101,9 @@ def check_row(row) -> tuple[str, str] | None:
     if problem is not None:
         return problem
     for field in REQUIRED_TEXT:
-        if not isinstance(row.get(field), str) or not row[field]:
-            return field, f"is {_show(row.get(field))}, not a non-empty string"
+        if not _text(row.get(field)) or not row[field]:
+            return field, (isinstance(row.get(field), str) and _bad_value(row[field])
+                           or f"is {_show(row.get(field))}, not a non-empty string")
     if row.get("status") not in STATUSES:
         return "status", f"is {_show(row.get('status'))}, not one of {', '.join(STATUSES)}"
     for field in REQUIRED_NUMBERS:
@@ -95,14 +111,15 @@ def check_row(row) -> tuple[str, str] | None:
             return field, f"is {_show(row.get(field))}, not a finite number"
     if not _integer(row.get("direction")) or not 0 <= row["direction"] < 8:
         return "direction", f"is {_show(row.get('direction'))}, not an integer 0..7"
-    for fields, test, kind in ((TEXT, lambda v: isinstance(v, str), "a string"),
+    for fields, test, kind in ((TEXT, _text, "a string"),
                                (INTEGERS, _integer, "an integer"),
                                (NUMBERS, _number, "a finite number"),
                                (BOOLEANS, lambda v: isinstance(v, bool), "true or false")):
         for field in fields:
             value = row.get(field)
             if value is not None and not test(value):
-                return field, f"is {_show(value)}, not {kind} or null"
+                return field, _bad_value(value) if isinstance(value, str) and test is _text \
+                    else f"is {_show(value)}, not {kind} or null"
     if row.get("fp_env") is not None and not isinstance(row["fp_env"], dict):
         return "fp_env", f"is {_show(row['fp_env'])}, not an object or null"
     match = ID_PATTERN.match(row["id"])
