@@ -481,3 +481,18 @@ def test_provenance_without_git_or_a_checkout_is_none_and_the_package_version(mo
         provenance.source_revision.cache_clear()
     monkeypatch.setenv("OPENBLAS_CORETYPE", "SkylakeX")  # recorded as set, not acted on
     assert provenance.fp_environment()["OPENBLAS_CORETYPE"] == "SkylakeX"
+
+
+@pytest.mark.cluster
+def test_ray_rows_record_their_workers_fp_env_and_the_run(plan_dir, tmp_path):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        summary = run_benchmark(config(plan_dir), tmp_path / "ray", use_ray=True,
+                                progress=False)
+    finally:
+        ray.shutdown()
+    (row,) = read_rows(tmp_path / "ray" / "episodes.jsonl")
+    assert row["run_id"] == summary.run_id and row["worker_pid"] != os.getpid()
+    assert set(row["fp_env"]) == set(FP_ENV_KEYS) and row["fp_env"]["blas_threads"] == 1
+    assert len(row["commit"]) == 40
