@@ -36,6 +36,7 @@ pytestmark = pytest.mark.cluster
 ray = pytest.importorskip("ray")
 
 BIN = pathlib.Path(sys.executable).parent
+REPO = pathlib.Path(__file__).resolve().parents[1]
 SOURCE_SHARED = pathlib.Path(__file__).resolve().parents[2] / "shared"  # the rule's ../shared
 # Row fields that say when, where and by which process an episode ran.
 RUN_FIELDS = {"wall_s", "build_s", "real_time_factor", "solver_ms_mean", "solver_ms_median",
@@ -286,6 +287,7 @@ def _error_line(result: subprocess.CompletedProcess) -> str:
              if line.startswith("coorgrasp ") and "error:" in line]
     assert result.returncode == 2 and len(lines) == 1, result.stderr[-3000:]
     assert "Traceback" not in result.stderr, result.stderr[-3000:]
+    print(lines[0])  # shown by pytest -rP
     return lines[0]
 
 
@@ -366,6 +368,13 @@ def test_node_without_the_data_stops_the_run_with_one_line(site):
         line = _error_line(plan)
         assert "Ray node 127.0.0.1" in line and "allegro" in line, line
         assert time.monotonic() - start < 300
+        # a driver without the cluster's token
+        tokenless = env | {"RAY_AUTH_TOKEN_PATH": str(site / "no_token"), "HOME": str(site)}
+        bench = _coorgrasp(["bench", *ALLEGRO, "--ray", cluster.address, "--no-progress",
+                            "--out", str(site / "bench_notoken")], tokenless, site,
+                           cluster=cluster)
+        line = _error_line(bench)
+        assert "token" in line and "RAY_AUTH_TOKEN_PATH" in line, line
 
 
 def test_wrong_addresses_fail_fast_with_one_line(site):
@@ -402,12 +411,11 @@ def _package_hidden(root: pathlib.Path) -> str:
 
 def _shipped_package(root: pathlib.Path) -> pathlib.Path:
     """The package as a wheel installs it (pyproject's package-dir), from this checkout."""
-    repo = pathlib.Path(__file__).resolve().parents[1]
     target = root / "shipped" / "coorgrasp_drake"
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    shutil.copytree(repo / "coorgrasp_drake", target, ignore=ignore)
+    shutil.copytree(REPO / "coorgrasp_drake", target, ignore=ignore)
     for folder in ("systems", "models", "sims"):
-        shutil.copytree(repo / folder, target / folder, ignore=ignore)
+        shutil.copytree(REPO / folder, target / folder, ignore=ignore)
     return target
 
 
@@ -427,8 +435,16 @@ def test_package_shipped_to_a_node_without_it(site, local_runs):
         bench = _coorgrasp(["bench", *ALLEGRO, "--ray", cluster.address, "--no-progress",
                             "--out", str(site / "bench_shipped")], env, site, cluster=cluster)
         assert bench.returncode == 0, bench.stderr[-3000:] + cluster.logs()
-    rows = [json.loads(line) for line in
-            (site / "bench_shipped" / "episodes.jsonl").read_text().splitlines()]
-    assert all(row["commit"] is None for row in rows)  # an installed copy, not the checkout
-    assert _rows(site / "bench_shipped") == _rows(bench_local), \
-        _differences(_rows(site / "bench_shipped"), _rows(bench_local))
+        # or the checkout itself as the working_dir (its _source_tree maps the layers)
+        env["COORGRASP_RAY_RUNTIME_ENV"] = json.dumps({
+            "working_dir": str(REPO), "excludes": [".git", "docs", "notebooks", "tests"]})
+        bench = _coorgrasp(["bench", *ALLEGRO, "--ray", cluster.address, "--no-progress",
+                            "--out", str(site / "bench_working_dir")], env, site,
+                           cluster=cluster)
+        assert bench.returncode == 0, bench.stderr[-3000:] + cluster.logs()
+    for out in ("bench_shipped", "bench_working_dir"):
+        rows = [json.loads(line) for line in
+                (site / out / "episodes.jsonl").read_text().splitlines()]
+        assert all(row["commit"] is None for row in rows), out  # not this checkout's git
+        assert _rows(site / out) == _rows(bench_local), \
+            _differences(_rows(site / out), _rows(bench_local))

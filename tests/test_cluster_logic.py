@@ -196,3 +196,17 @@ def test_plan_over_ray_sends_the_data_settings(monkeypatch, tmp_path):
     monkeypatch.setenv(MENAGERIE_VARIABLE, str(tmp_path))
     batch.plan_object_set("builtin", "primitives:1", 1, ray_address="10.0.0.1:6379")
     assert sent and sent[0]["env"][MENAGERIE_VARIABLE] == str(tmp_path)
+
+
+def test_runtime_env_from_the_environment(monkeypatch, tmp_path):
+    monkeypatch.delenv(executors.RUNTIME_ENV_VARIABLE, raising=False)
+    assert executors.runtime_env() is None
+    monkeypatch.setenv(executors.RUNTIME_ENV_VARIABLE, '{"py_modules": ["/x/coorgrasp_drake"]}')
+    assert executors.runtime_env() == {"py_modules": ["/x/coorgrasp_drake"]}
+    (tmp_path / "env.yaml").write_text("working_dir: /x\nexcludes: [.git]\n")
+    monkeypatch.setenv(executors.RUNTIME_ENV_VARIABLE, str(tmp_path / "env.yaml"))
+    assert executors.runtime_env() == {"working_dir": "/x", "excludes": [".git"]}
+    for bad in ("{py_modules: [", str(tmp_path / "missing.json"), "[1]"):
+        monkeypatch.setenv(executors.RUNTIME_ENV_VARIABLE, bad)
+        with pytest.raises(ConfigError, match=executors.RUNTIME_ENV_VARIABLE):
+            executors.runtime_env()
