@@ -185,7 +185,7 @@ CONNECT_TIMEOUT_S = 30.0
 # How long each node's data check may take (s): the first assembly of a hand on a node
 # compiles its models.
 CHECK_TIMEOUT_S = 600.0
-_LOCAL_ADDRESSES = (None, "", "auto", "local")
+_NEW_CLUSTER = (None, "", "local")  # ray.init starts a cluster on this machine
 # A Ray runtime_env for this run's workers (JSON text, or a .json / .yaml file holding it),
 # e.g. the package as py_modules for nodes that do not have it installed (docs/cli.md).
 RUNTIME_ENV_VARIABLE = "COORGRASP_RAY_RUNTIME_ENV"
@@ -215,10 +215,12 @@ def _reachable(address: str, timeout_s: float) -> None:
     try:
         socket.create_connection(where, timeout=min(timeout_s, 10.0)).close()
     except OSError as error:
+        expected = ("the head's Ray Client server, ray://HEAD:10001 by default"
+                    if address.startswith("ray://") else "the head node's address as `ray "
+                    "start --head` printed it (HEAD:6379 by default), 'auto' on a node of the "
+                    "cluster, or 'local'")
         raise ConfigError("--ray", address, f"nothing answers at {where[0]}:{where[1]} "
-                          f"({error.strerror or error}); give the head node's address as "
-                          "`ray start --head` printed it (HOST:6379 by default), 'auto' on "
-                          "a node of the cluster, or 'local'") from None
+                          f"({error.strerror or error}); give {expected}") from None
 
 
 def runtime_env() -> dict | None:
@@ -265,13 +267,19 @@ def connect_ray(address: str | None, timeout_s: float = CONNECT_TIMEOUT_S):
     if ray.is_initialized():
         return ray
     environment = runtime_env()
-    if address not in _LOCAL_ADDRESSES:
+    if address in _NEW_CLUSTER:
+        try:
+            ray.init(address=address or None, runtime_env=environment)
+        except Exception as error:  # noqa: BLE001 - reported as one line
+            raise ConfigError("--ray", address, _connect_hint(error)) from None
+        return ray
+    if address != "auto":
         _reachable(address, timeout_s)
     outcome: dict = {}
 
     def init() -> None:
         try:
-            ray.init(address=address or None, runtime_env=environment)
+            ray.init(address=address, runtime_env=environment)
         except BaseException as error:  # noqa: BLE001 - reported by the caller's thread
             outcome["error"] = error
 
@@ -283,11 +291,11 @@ def connect_ray(address: str | None, timeout_s: float = CONNECT_TIMEOUT_S):
                           "(something else listens there, or the cluster is starting); give "
                           "the head node's GCS address (HOST:6379 by default)")
     if "error" in outcome:
-        raise ConfigError("--ray", address, _connect_hint(address, outcome["error"])) from None
+        raise ConfigError("--ray", address, _connect_hint(outcome["error"])) from None
     return ray
 
 
-def _connect_hint(address: str | None, error: BaseException) -> str:
+def _connect_hint(error: BaseException) -> str:
     """What to do about a failed ray.init (one line)."""
     text = " ".join(f"{type(error).__name__}: {error}".split())[:300]
     if "ray[client]" in text:
