@@ -6,6 +6,11 @@ mid-episode (a simulator crash, out of memory) gives its episode an 'error'
 row and is replaced; workers are also replaced after a number of episodes or
 past a memory budget, because pydrake keeps every episode's diagram alive
 (~1-3.7 MB per Drake episode; RobotLocomotion/drake#24529).
+
+With Ray, `connect_ray` connects (or fails in seconds with one line), and every node
+is checked once (`check_nodes`: the hands and an object, by the node's own data
+roots) before any task is sent: a node without the data would otherwise fail each
+of its episodes at once and so take most of them.
 """
 
 from __future__ import annotations

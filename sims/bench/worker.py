@@ -5,7 +5,8 @@ thread, takes the driver's data paths where the worker has none, finds the
 plan's object by this machine's data roots (`data_on_worker`), builds the
 episode's scenario from the shared base, runs the episode (each hand is
 assembled once per process) and returns the JSONL row, never raising: a
-failure is a row with status 'error' and the message.
+failure is a row with status 'error' and the message. `check_data` is what a Ray
+node runs once before a run's episodes are sent: what it lacks, by its own data roots.
 """
 
 from __future__ import annotations
