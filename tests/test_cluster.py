@@ -207,8 +207,8 @@ class LocalCluster:
 @pytest.fixture(scope="module")
 def site():
     """Folder A (the driver's copy of the data and its cache) and B (where the node sees it)."""
-    if os.geteuid() != 0 or shutil.which("unshare") is None:
-        pytest.skip("the cluster tests need root and unshare (a mount namespace per node)")
+    if os.geteuid() != 0 or not all(shutil.which(tool) for tool in ("unshare", "nsenter", "ip")):
+        pytest.skip("the cluster tests need root, unshare, nsenter and ip (namespaces)")
     env = data_environment()
     if MENAGERIE_VARIABLE not in env or DGN_ROOT_VARIABLE not in env:
         pytest.skip("the cluster tests need the Menagerie and dgn_subset data")
