@@ -16,7 +16,8 @@ and `fp_env` themselves. An older folder gets them here, from what it holds:
   the tree had uncommitted changes: the last commit before, with `dirty` True;
 - the settings each `settings_hash` stands for go to the manifest's top-level
   `settings`; `fp_env` stays None (old runs did not record it);
-- a row without `engine_version` gets its run's recorded engine version.
+- a row without `engine_version` gets its run's recorded engine version;
+- the manifest gets today's layout (store.upgrade_manifest).
 
 Rows are rewritten in order with these keys added and nothing else changed.
 """
@@ -36,6 +37,7 @@ from collections import defaultdict
 
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.sims.bench.spec import settings_hash
+from coorgrasp_drake.sims.bench.store import HASHES, LEGACY_KEY, upgrade_manifest
 
 ROWS_GZ, ROWS, MANIFEST = "episodes.jsonl.gz", "episodes.jsonl", "manifest.json"
 RECORDED, INFERRED, UNKNOWN = "recorded", "inferred", "unknown"
@@ -88,6 +90,11 @@ def run_of_row(row: dict, runs: list[dict]) -> dict | None:
     return max(candidates, key=lambda run: run["start_unix"], default=None)
 
 
+def _legacy(manifest: dict) -> dict:
+    """The top-level keys an older manifest wrote for its latest run (moved or not yet)."""
+    return manifest.get(LEGACY_KEY) or manifest
+
+
 def recorded_versions(manifest: dict, run: dict, engine: str) -> dict | None:
     """The versions the manifest wrote for this run and engine (git may be None), or None."""
     if run.get("versions"):
@@ -95,7 +102,7 @@ def recorded_versions(manifest: dict, run: dict, engine: str) -> dict | None:
     runs = manifest.get("runs", [])
     started_last = max(runs, key=lambda r: r.get("start_unix") or 0.0) if runs else None
     if run is started_last and runs[-1] is run:  # start_manifest wrote the top level last
-        return manifest.get("versions")
+        return _legacy(manifest).get("versions")
     part = (manifest.get("parts") or {}).get(engine)  # a merged folder's own record
     return part.get("versions") if part else None
 
@@ -127,7 +134,7 @@ def infer_commit(repo: pathlib.Path, manifest: dict, run: dict, hashes: list[str
                  known: dict[str, dict]) -> tuple[dict, str]:
     """The commit of a run that did not record one (see the module docstring)."""
     text = run["config"].get("scenario_text", "{}")
-    folder_commit = ((manifest.get("versions") or {}).get("git") or {}).get("commit")
+    folder_commit = ((_legacy(manifest).get("versions") or {}).get("git") or {}).get("commit")
     if folder_commit and not _committed_before(repo, folder_commit, run["start_unix"]):
         folder_commit = None  # made after the run started: not the run's code
     before = commit_before(repo, run["start_unix"])
@@ -162,7 +169,7 @@ def _settings_cached(repo: pathlib.Path, commit: str, text: str) -> dict | None:
 def _known_settings(manifest: dict) -> dict[str, dict]:
     """Every settings dict the manifest holds, by its hash."""
     known = dict(manifest.get("settings") or {})
-    sources = [manifest.get("scenario_settings")]
+    sources = [_legacy(manifest).get("scenario_settings")]
     sources += [part.get("scenario_settings") for part in (manifest.get("parts") or {}).values()]
     for settings in sources:
         if settings:
@@ -203,6 +210,7 @@ def backfill(folder: pathlib.Path, repo: pathlib.Path) -> dict:
                     continue
                 row.update(commit=git["commit"], dirty=git["dirty"], run_id=run["id"],
                            fp_env=None, provenance=source)
+                row.setdefault("package_version", versions.get("coorgrasp-drake"))
                 if row.get("engine_version") is None:
                     row["engine_version"] = versions.get(engine)
                 counts[source] += 1
@@ -210,7 +218,9 @@ def backfill(folder: pathlib.Path, repo: pathlib.Path) -> dict:
         row.update(commit=None, dirty=None, run_id=None, fp_env=None, provenance=UNKNOWN)
         counts[UNKNOWN] += 1
     missing = sorted({row["settings_hash"] for row in rows} - set(known))
+    manifest = upgrade_manifest(manifest)
     manifest["settings"] = {digest: known[digest] for digest in sorted(known)}
+    manifest["hashes"] = HASHES
     write_folder_rows(path, rows)
     (folder / MANIFEST).write_text(json.dumps(manifest, indent=1, allow_nan=False) + "\n")
     return {"rows": len(rows), **counts, "settings_missing": missing}

@@ -490,7 +490,7 @@ def write_json_atomically(path: pathlib.Path, data: dict) -> None:
         _remove(temporary)
 
 
-def _upgraded(manifest: dict) -> dict:
+def upgrade_manifest(manifest: dict) -> dict:
     """A manifest in today's layout: the top-level keys that described only the latest
     run of an older manifest moved under LEGACY_KEY, its settings into `settings`."""
     legacy = {key: manifest.pop(key) for key in LEGACY_TOP_LEVEL if key in manifest}
@@ -511,7 +511,7 @@ def start_manifest(out: pathlib.Path, config, executor: dict, n_planned: int,
     `settings_digest` their hash (recorded in the run and under `settings`).
     """
     path = out / MANIFEST_FILE
-    manifest = _upgraded(load_manifest(path) or {"format": FORMAT, "runs": []})
+    manifest = upgrade_manifest(load_manifest(path) or {"format": FORMAT, "runs": []})
     run = {"id": new_run_id(), "start": _now(), "start_unix": time.time(), "end": None,
            "end_unix": None, "outcome": "running", "executor": executor,
            "config": config.to_json(), "settings_hash": settings_digest,

@@ -205,8 +205,9 @@ def throughput_tables(data: dict) -> list[str]:
 
 
 def provenance_lines(rows: Sequence[dict]) -> list[str]:
-    """What made the rows, from the rows: commits (modified tree marked), engine versions and
-    BLAS kernels (fp_env), each with its row count, and a warning when they differ."""
+    """What made the rows, from the rows: commits (modified tree marked; inferred by
+    sims/bench/backfill.py marked), engine versions and BLAS kernels (fp_env), each with its
+    row count, and a warning when they differ."""
     def kernel(row: dict) -> str | None:
         env = row.get("fp_env") if isinstance(row.get("fp_env"), dict) else {}
         if not env:
@@ -218,7 +219,8 @@ def provenance_lines(rows: Sequence[dict]) -> list[str]:
     def commit(row: dict) -> str | None:
         if not row.get("commit"):
             return None
-        return str(row["commit"])[:10] + (", modified" if row.get("dirty") else "")
+        return str(row["commit"])[:10] + (", modified" if row.get("dirty") else "") + (
+            ", inferred" if row.get("provenance") == "inferred" else "")
 
     parts = {
         "commit": Counter(commit(row) for row in rows),
