@@ -231,3 +231,11 @@ def test_a_scenario_file_of_entries_runs_its_defaults(capsys, tmp_path):
                                                                           "'noise'"))
     code, out, err = run(capsys, "demo", "--check", "--scenario", flat)
     assert code == 0 and "valid" in out, err
+
+
+@pytest.mark.parametrize("levels", [5, 9])
+def test_an_alias_bomb_given_to_bench_is_one_short_line(capsys, tmp_path, levels):
+    """Before: bench read --scenario-text with yaml.safe_load first and echoed the value."""
+    one_line(capsys, "bench", "--dry-run", "--hands", "builtin", "--grasps", "dgn_subset",
+             "--out", tmp_path / "r", "--scenario-text", _bomb(levels),
+             fragments=("--scenario-text", "expands to more than"))

@@ -37,8 +37,6 @@ import pathlib
 from collections import Counter
 from collections.abc import Iterable
 
-import yaml
-
 from coorgrasp_drake.controllers.registry import METHODS, canonical_method
 from coorgrasp_drake.data_paths import DGN_HANDS, dgn_root
 from coorgrasp_drake.exceptions import ConfigError, CoorgraspError, InvalidInput, UnknownName
@@ -47,6 +45,7 @@ from coorgrasp_drake.sims.engines.registry import ENGINES
 from coorgrasp_drake.sims.plans import dgn_grasps
 from coorgrasp_drake.sims.scenario import GraspScenario, load_scenario, scenario_to_dict
 from coorgrasp_drake.sims.units import parse_offset
+from coorgrasp_drake.yaml_input import brief, read_user_yaml
 
 DGN_SUBSET = "dgn_subset"
 N_DIRECTIONS = 8
@@ -134,21 +133,18 @@ def check_engines(engines: Iterable[str]) -> tuple[str, ...]:
 # -- scenario settings and hashing ------------------------------------------------------------
 def base_scenario(scenario_text: str) -> GraspScenario:
     """The Defaults scenario with `scenario_text` (YAML) applied; per-episode fields refused."""
-    try:
-        overrides = yaml.safe_load(scenario_text) or {}
-    except yaml.YAMLError as error:
-        raise ConfigError("--scenario-text", scenario_text, f"not valid YAML ({error})") from None
+    overrides = read_user_yaml(scenario_text, "--scenario-text") or {}
     if not isinstance(overrides, dict):
-        raise ConfigError("--scenario-text", scenario_text,
+        raise ConfigError("--scenario-text", brief(scenario_text),
                           "give a YAML mapping, e.g. '{station: {contact_model: point}}'")
     for key in overrides:
         if key in EPISODE_FIELDS:
-            raise ConfigError("--scenario-text", scenario_text,
+            raise ConfigError("--scenario-text", brief(scenario_text),
                               f"'{key}' is set per episode; use {_FLAG_OF_FIELD[key]} instead")
     try:
         return load_scenario(data=scenario_text, defaults=load_scenario())
     except (CoorgraspError, RuntimeError) as error:  # bad keys, values or types
-        raise ConfigError("--scenario-text", scenario_text, str(error)) from None
+        raise ConfigError("--scenario-text", brief(scenario_text), str(error)) from None
 
 
 def scenario_settings(scenario: GraspScenario) -> dict:
