@@ -346,6 +346,8 @@ def test_cli_plan_takes_planner_settings_and_names_a_bad_one(tmp_path, capsys):
     with pytest.raises(ConfigError, match="'refine' = 1 is invalid: must be true or false"):
         load_planner_config(data="{refine: 1}")
     assert load_planner_config(data="{friction: 1}").friction == 1.0  # an int is a number
+    with pytest.raises(ConfigError, match="'friction'.*at most"):  # before: OverflowError
+        load_planner_config(data="{friction: " + "9" * 400 + "}")
 
 
 def test_a_planned_grasp_lifts_a_box_open_loop():

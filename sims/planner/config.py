@@ -15,6 +15,7 @@ import math
 
 from coorgrasp_drake.config import PathConfig, check_yaml_keys, read_yaml_mapping
 from coorgrasp_drake.exceptions import ConfigError
+from coorgrasp_drake.yaml_input import MAX_NUMBER, brief
 
 VIEWS = ("full", "single")
 _KIND_NAMES = {bool: "true or false", int: "an integer", float: "a number"}
@@ -115,5 +116,7 @@ def load_planner_config(*, filename=None, data=None) -> PlannerConfig:
         kind = types[name]
         numeric = kind is float and isinstance(value, int)
         if isinstance(value, bool) != (kind is bool) or not (isinstance(value, kind) or numeric):
-            raise ConfigError(name, value, f"must be {_KIND_NAMES[kind]}")
+            raise ConfigError(name, brief(value), f"must be {_KIND_NAMES[kind]}")
+        if kind is not bool and abs(value) > MAX_NUMBER:
+            raise ConfigError(name, brief(value), f"must be at most {MAX_NUMBER:g} in size")
     return PlannerConfig(**{name: types[name](value) for name, value in document.items()})
