@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from coorgrasp_drake.data_paths import DGN_ROOT_VARIABLE, MENAGERIE_VARIABLE, data_environment
+from coorgrasp_drake.plan_io import ObjectDescription, save_plan
+from coorgrasp_drake.sims.plans import builtin_top_grasp
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 _cwd = os.getcwd()
@@ -113,3 +115,24 @@ def toy_robot():
         kp=np.r_[[10000.0] * 3, [100.0] * 3, [5.0] * n_hand],
         v_max=np.r_[[0.1] * 3, [0.5] * 3, [0.3] * n_hand],
         final_force=10.0, contact_force=3.0)
+
+
+# -- small benchmarks ---------------------------------------------------------------------------
+# Short phases, so that a MuJoCo episode of the built-in hand takes well under a second.
+SHORT_SCENARIO = ("{controller: {path: {approach_duration: 0.5, grasp_duration: 0.5}}, "
+                  "execution: {lift: {duration: 0.3}}}")
+
+
+BENCH_OBJECTS = {"box6": ObjectDescription("box", (0.06, 0.06, 0.08), name="box6"),
+                 "box5": ObjectDescription("box", (0.05, 0.05, 0.08), name="box5"),
+                 "cyl3": ObjectDescription("cylinder", (0.03, 0.08), name="cyl3")}
+
+
+@pytest.fixture(scope="session")
+def plan_dir(tmp_path_factory) -> pathlib.Path:
+    """A built-in hand plan (coorgrasp JSON) of each of BENCH_OBJECTS in a folder."""
+    folder = tmp_path_factory.mktemp("plans")
+    for name, description in BENCH_OBJECTS.items():
+        save_plan(builtin_top_grasp(description), folder / f"{name}.json")
+    return folder
+

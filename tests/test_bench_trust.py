@@ -13,10 +13,10 @@ import subprocess
 import sys
 
 import pytest
+from conftest import SHORT_SCENARIO
 from threadpoolctl import threadpool_info
 
 from coorgrasp_drake.exceptions import ConfigError, ResultsIOError
-from coorgrasp_drake.plan_io import ObjectDescription, save_plan
 from coorgrasp_drake.sims.bench import (
     BenchConfig,
     enumerate_episodes,
@@ -27,34 +27,20 @@ from coorgrasp_drake.sims.bench import (
 from coorgrasp_drake.sims.bench.provenance import FP_ENV_KEYS
 from coorgrasp_drake.sims.bench.spec import base_scenario, scenario_settings
 from coorgrasp_drake.sims.cli import main
-from coorgrasp_drake.sims.plans import builtin_top_grasp
 
-SHORT = ("{controller: {path: {approach_duration: 0.5, grasp_duration: 0.5}}, "
-         "execution: {lift: {duration: 0.3}}}")
-OBJECTS = {"box6": ObjectDescription("box", (0.06, 0.06, 0.08), name="box6"),
-           "box5": ObjectDescription("box", (0.05, 0.05, 0.08), name="box5"),
-           "cyl3": ObjectDescription("cylinder", (0.03, 0.08), name="cyl3")}
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def plan_dir(tmp_path_factory) -> pathlib.Path:
-    folder = tmp_path_factory.mktemp("plans")
-    for name, description in OBJECTS.items():
-        save_plan(builtin_top_grasp(description), folder / f"{name}.json")
-    return folder
 
 
 def config(plan_dir, **fields) -> BenchConfig:
     return BenchConfig(**{"grasps": str(plan_dir), "methods": ("ours",), "offsets": (0.0,),
-                          "engines": ("mujoco",), "scenario_text": SHORT, "max_grasps": 1,
+                          "engines": ("mujoco",), "scenario_text": SHORT_SCENARIO, "max_grasps": 1,
                           **fields})
 
 
 def bench_args(plan_dir, out, *extra) -> list[str]:
     return ["bench", "--grasps", str(plan_dir), "--max-grasps", "1", "--methods", "ours",
-            "--offsets", "0", "--engine", "mujoco", "--scenario-text", SHORT, "--workers", "1",
-            "--no-progress", "--out", str(out), *extra]
+            "--offsets", "0", "--engine", "mujoco", "--scenario-text", SHORT_SCENARIO,
+            "--workers", "1", "--no-progress", "--out", str(out), *extra]
 
 
 def spec_row(spec, status="success", **fields) -> dict:
@@ -112,7 +98,7 @@ def test_another_seed_reruns_or_refuses_and_rows_record_what_made_them(plan_dir,
     assert isinstance(run["versions"]["git"]["dirty"], bool)
     assert run["fp_env"]["kernel"] == blas["architecture"] and run["machine"]["cpu_count"]
     assert run["config"]["seed"] == 0 and run["outcome"] == "completed"
-    settings = scenario_settings(base_scenario(SHORT))
+    settings = scenario_settings(base_scenario(SHORT_SCENARIO))
     assert manifest["settings"] == {run["settings_hash"]: settings}
     assert not {"config", "versions", "machine", "scenario_settings"} & set(manifest)
     # another seed: never "already done"

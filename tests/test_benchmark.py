@@ -11,9 +11,10 @@ import time
 
 import numpy as np
 import pytest
+from conftest import BENCH_OBJECTS, SHORT_SCENARIO
 
 from coorgrasp_drake.exceptions import ConfigError, InvalidInput
-from coorgrasp_drake.plan_io import ObjectDescription, save_plan
+from coorgrasp_drake.plan_io import save_plan
 from coorgrasp_drake.sims.bench import (
     BenchConfig,
     enumerate_episodes,
@@ -31,27 +32,13 @@ from coorgrasp_drake.sims.report import load_reference, write_report
 from coorgrasp_drake.sims.report.authors import position_agreement
 from coorgrasp_drake.sims.report.findings import bootstrap_mean
 
-SHORT = ("{controller: {path: {approach_duration: 0.5, grasp_duration: 0.5}}, "
-         "execution: {lift: {duration: 0.3}}}")
-OBJECTS = {"box6": ObjectDescription("box", (0.06, 0.06, 0.08), name="box6"),
-           "box5": ObjectDescription("box", (0.05, 0.05, 0.08), name="box5"),
-           "cyl3": ObjectDescription("cylinder", (0.03, 0.08), name="cyl3")}
 REFERENCE_CSV = (pathlib.Path(__file__).resolve().parents[2] / "shared" / "benchmarks"
                  / "dgn_subset" / "reference_results" / "per_episode.csv")
 
 
-@pytest.fixture(scope="module")
-def plan_dir(tmp_path_factory) -> pathlib.Path:
-    """Three built-in hand plans (coorgrasp JSON) in a folder."""
-    folder = tmp_path_factory.mktemp("plans")
-    for name, description in OBJECTS.items():
-        save_plan(builtin_top_grasp(description), folder / f"{name}.json")
-    return folder
-
-
 def config(plan_dir, **fields) -> BenchConfig:
     return BenchConfig(**{"grasps": str(plan_dir), "methods": ("ours",), "offsets": (0.0,),
-                          "scenario_text": SHORT, **fields})
+                          "scenario_text": SHORT_SCENARIO, **fields})
 
 
 # -- flags and enumeration ----------------------------------------------------------------------
@@ -110,8 +97,8 @@ def test_config_hash_follows_the_settings_and_the_plan(plan_dir, tmp_path):
     same = {s.id: s.config_hash for s in enumerate_episodes(
         config(plan_dir, methods=("ours", "feedback"), offsets=(0.0, 0.02)))}
     assert all(same[i] == h for i, h in base.items())
-    text = SHORT.replace("lift: {duration: 0.3}", "lift: {duration: 0.4}")
-    assert text != SHORT
+    text = SHORT_SCENARIO.replace("lift: {duration: 0.3}", "lift: {duration: 0.4}")
+    assert text != SHORT_SCENARIO
     changed = {s.id: s.config_hash for s in enumerate_episodes(config(plan_dir,
                                                                       scenario_text=text))}
     assert all(changed[i] != h for i, h in base.items())
@@ -123,7 +110,7 @@ def test_config_hash_follows_the_settings_and_the_plan(plan_dir, tmp_path):
         config(plan_dir, scenario_text="{station: {plant: {contact_model: point}}}"))}
     edited = tmp_path / "plans"
     edited.mkdir()
-    for name, description in OBJECTS.items():
+    for name, description in BENCH_OBJECTS.items():
         save_plan(builtin_top_grasp(description, closing=0.2 if name == "box6" else 0.15),
                   edited / f"{name}.json")
     moved = {s.id: s.config_hash for s in enumerate_episodes(config(edited))}
@@ -257,7 +244,7 @@ def _bench_command(plan_dir, out: pathlib.Path, workers: int) -> list[str]:
     command = [str(script)] if script.exists() else [sys.executable, "-m",
                                                      "coorgrasp_drake.sims.cli"]
     return [*command, "bench", "--grasps", str(plan_dir), "--methods", "ours,op",
-            "--max-grasps", "2", "--offsets", "0,2cm", "--scenario-text", SHORT,
+            "--max-grasps", "2", "--offsets", "0,2cm", "--scenario-text", SHORT_SCENARIO,
             "--workers", str(workers), "--out", str(out), "--no-progress"]
 
 
