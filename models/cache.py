@@ -10,8 +10,8 @@ that exists is always complete.
 import hashlib
 import os
 import pathlib
-import tempfile
 
+from coorgrasp_drake.atomic_files import write_bytes_atomically
 from coorgrasp_drake.exceptions import ConfigError
 
 CACHE_ENV = "COORGRASP_CACHE_DIR"
@@ -49,12 +49,4 @@ def write_atomic(path: pathlib.Path, data: bytes) -> pathlib.Path:
     if path.is_file():
         return path
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_bytes_atomically(path, data)

@@ -43,11 +43,9 @@ from __future__ import annotations
 import argparse
 import dataclasses as dc
 import json
-import os
 import pathlib
 import re
 import sys
-import tempfile
 import time
 import zlib
 
@@ -55,6 +53,7 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
 from coorgrasp_drake.models.cache import cache_dir, digest
 from coorgrasp_drake.models.convex_solids import ShapeQuality, shape_quality
@@ -220,18 +219,6 @@ def read_view_json(folder: pathlib.Path) -> dict:
     return json.loads(path.read_text()) if path.is_file() else {}
 
 
-def _replace_json(path: pathlib.Path, data: dict) -> None:
-    """Writes JSON to `path` atomically, replacing an older version."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _view_record(view: SingleView, config: DepthCameraConfig,
                  settings: EstimateSettings) -> dict:
     return {"format": FORMAT, "object": view.object_id, "seed": view.seed,
@@ -282,7 +269,8 @@ def single_view_object(resolved: ResolvedObject, seed: int,
     view = SingleView(object_id, int(seed), cloud.X_WC, cloud, estimate.with_quality(quality),
                       quality, str(mesh_dir), seconds)
     if not record or (quality is not None and not record.get("quality")):
-        _replace_json(folder / VIEW_JSON, _view_record(view, config, settings))
+        write_text_atomically(folder / VIEW_JSON,
+                              json.dumps(_view_record(view, config, settings), indent=1))
     name = f"single_view/{object_id}/s{int(seed)}"
     return ObjectDescription("mesh", mesh_dir=str(mesh_dir), name=name), view
 

@@ -39,6 +39,7 @@ import warnings
 
 from pydrake.geometry import Meshcat, MeshcatParams, StartMeshcat
 
+from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.controllers.registry import METHODS
 from coorgrasp_drake.exceptions import CoorgraspError
 from coorgrasp_drake.plan_io import ObjectDescription, PlannedGrasp
@@ -391,13 +392,13 @@ def run_demo(*, scenario: GraspScenario, grasp: PlannedGrasp | None = None,
           f"{result.ticks} ticks, {result.wall_s:.1f} s wall for {result.sim_s:.1f} s simulated"
           + (f" | {result.message.splitlines()[0]}" if result.message else ""))
     if html:
-        html.write_text(viewer.StaticHtml())
+        write_text_atomically(html, viewer.StaticHtml())
         print(f"replay: {html}")
     if plot and result.series.t:
         plot_episode(result, plot, balance_threshold=scenario.controller.phase.balance_threshold)
         print(f"plot: {plot}")
     if json_path:
-        json_path.write_text(result.to_json())
+        write_text_atomically(json_path, result.to_json())
         print(f"row: {json_path}")
     if meshcat:
         print(f"the replay is in Meshcat at {viewer.web_url()} (its Animation panel plays it "
@@ -529,6 +530,13 @@ def main(argv=None) -> int:
         if args.debug:
             traceback.print_exc()
         print(f"coorgrasp {args.command}: error: {_one_line(error)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:  # an output file the system refused (disk full, permission, ...)
+        if args.debug:
+            traceback.print_exc()
+        print(f"coorgrasp {args.command}: error: {error.filename or 'a file'}: "
+              f"{error.strerror or error}; free some space, fix the permission or choose "
+              "another path (no file is left half-written)", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

@@ -15,6 +15,7 @@ import pathlib
 import numpy as np
 from matplotlib.figure import Figure
 
+from coorgrasp_drake.atomic_files import replacing
 from coorgrasp_drake.phases import GraspPhase
 from coorgrasp_drake.sims.episode_result import EpisodeResult
 
@@ -103,7 +104,8 @@ def plot_episode(result: EpisodeResult, path, *, balance_threshold: float = 0.2,
                  f"rot {result.rot_err_deg:.1f} deg", fontsize=9)
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    with replacing(path) as temporary:
+        fig.savefig(temporary, dpi=110, format=path.suffix.lstrip(".").lower() or "png")
     return fig
 
 

@@ -235,11 +235,13 @@ def test_a_corrupt_manifest_stops_bench_but_not_the_report(plan_dir, tmp_path, c
 
 # -- 4: faults of the results folder --------------------------------------------------------------
 def fail_fsync_of(name: str, error: OSError, after: int = 0):
-    """An os.fsync that raises `error` for file `name` after `after` good calls."""
+    """An os.fsync that raises `error` for file `name` (or the temporary file that becomes
+    it, atomic_files) after `after` good calls."""
     real, calls = os.fsync, []
 
     def fsync(fd):
-        if os.readlink(f"/proc/self/fd/{fd}").endswith("/" + name):
+        base = os.path.basename(os.readlink(f"/proc/self/fd/{fd}"))
+        if base == name or (base.startswith(f".{name}.") and base.endswith(".tmp")):
             calls.append(fd)
             if len(calls) > after:
                 raise error
@@ -280,9 +282,9 @@ def test_permission_denied_and_folders_where_files_should_be(plan_dir, tmp_path,
     out = tmp_path / "R"
     denied = PermissionError(errno.EACCES, os.strerror(errno.EACCES))
     with monkeypatch.context() as patch:
-        patch.setattr(os, "fsync", fail_fsync_of("manifest.json.tmp", denied))
+        patch.setattr(os, "fsync", fail_fsync_of("manifest.json", denied))
         assert main(bench_args(plan_dir, out)) == 2
-    one_line(capsys, "manifest.json.tmp", "no permission")
+    one_line(capsys, "manifest.json", "no permission")
     assert not leftovers(out) and not (out / "manifest.json").exists()
     (out / "episodes.jsonl").mkdir()
     assert main(bench_args(plan_dir, out)) == 2

@@ -35,6 +35,7 @@ import tempfile
 import time
 from collections import defaultdict
 
+from coorgrasp_drake.atomic_files import write_bytes_atomically, write_text_atomically
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.sims.bench.spec import settings_hash
 from coorgrasp_drake.sims.bench.store import HASHES, LEGACY_KEY, upgrade_manifest
@@ -60,14 +61,9 @@ def read_folder_rows(folder: pathlib.Path) -> tuple[list[dict], pathlib.Path]:
 def write_folder_rows(path: pathlib.Path, rows: list[dict]) -> None:
     """Write rows back in the file's own format (gzip without a timestamp: reproducible)."""
     text = "".join(json.dumps(row, allow_nan=False) + "\n" for row in rows).encode()
-    temporary = path.with_name(path.name + ".tmp")
     if path.suffix == ".gz":
-        with open(temporary, "wb") as raw, \
-                gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as handle:
-            handle.write(text)
-    else:
-        temporary.write_bytes(text)
-    os.replace(temporary, path)
+        text = gzip.compress(text, mtime=0)
+    write_bytes_atomically(path, text)
 
 
 def run_id(run: dict) -> str:
@@ -222,7 +218,7 @@ def backfill(folder: pathlib.Path, repo: pathlib.Path) -> dict:
     manifest["settings"] = {digest: known[digest] for digest in sorted(known)}
     manifest["hashes"] = HASHES
     write_folder_rows(path, rows)
-    (folder / MANIFEST).write_text(json.dumps(manifest, indent=1, allow_nan=False) + "\n")
+    write_text_atomically(folder / MANIFEST, json.dumps(manifest, indent=1, allow_nan=False) + "\n")
     return {"rows": len(rows), **counts, "settings_missing": missing}
 
 

@@ -45,6 +45,7 @@ import sys
 import time
 from collections.abc import Iterable, Sequence
 
+from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.exceptions import ConfigError, InvalidInput, ResultsIOError
 from coorgrasp_drake.plan_io import FORMAT as PLAN_FORMAT
 from coorgrasp_drake.sims.bench.provenance import (  # noqa: F401 - re-exported
@@ -129,11 +130,6 @@ def _require_file_or_nothing(path: pathlib.Path) -> None:
     if path.exists() and not path.is_file():
         raise ResultsIOError(path, "is a folder (or another non-file) where a file should be: "
                              "move it away and rerun")
-
-
-def _remove(path: pathlib.Path) -> None:
-    with contextlib.suppress(OSError):
-        path.unlink()
 
 
 def is_plan_folder(folder: pathlib.Path) -> bool:
@@ -265,18 +261,10 @@ def read_rows(path: pathlib.Path, *, repair: bool = False) -> list[dict]:
 
 
 def write_rows_atomically(path: pathlib.Path, rows: Iterable[dict]) -> None:
-    """Replace `path` with `rows` (temp file + fsync + rename; no temp file left on a fault)."""
-    temporary = path.with_suffix(path.suffix + ".tmp")
-    try:
-        with results_io(temporary), temporary.open("w") as handle:
-            for row in rows:
-                handle.write(json.dumps(row, allow_nan=False) + "\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        with results_io(path):
-            os.replace(temporary, path)
-    finally:
-        _remove(temporary)
+    """Replace `path` with `rows` (coorgrasp_drake.atomic_files; no temp file left)."""
+    text = "".join(json.dumps(row, allow_nan=False) + "\n" for row in rows)
+    with results_io(path):
+        write_text_atomically(path, text)
 
 
 def open_rows(path: pathlib.Path):
@@ -475,19 +463,11 @@ def load_manifest(path: pathlib.Path) -> dict | None:
 
 
 def write_json_atomically(path: pathlib.Path, data: dict) -> None:
-    """Replace `path` with `data` as JSON (temp file + fsync + rename; no temp file left)."""
-    temporary = path.with_suffix(path.suffix + ".tmp")
+    """Replace `path` with `data` as JSON (coorgrasp_drake.atomic_files; no temp file left)."""
     text = json.dumps(json_safe(data), indent=1, allow_nan=False) + "\n"
-    try:
-        with results_io(temporary), temporary.open("w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        with results_io(path):
-            _require_file_or_nothing(path)
-            os.replace(temporary, path)
-    finally:
-        _remove(temporary)
+    with results_io(path):
+        _require_file_or_nothing(path)
+        write_text_atomically(path, text)
 
 
 def upgrade_manifest(manifest: dict) -> dict:

@@ -11,14 +11,11 @@ whole file or none.
 from __future__ import annotations
 
 import json
-import os
 import pathlib
-import tempfile
 
+from coorgrasp_drake import atomic_files
 from coorgrasp_drake.json_files import read_json
 from coorgrasp_drake.plan_io import PlannedGrasp, load_plan, plan_from_json, plan_to_json
-
-TEMPORARY_SUFFIX = ".tmp"  # not *.json: a folder's plans are its *.json files
 
 
 def planned_json(grasp: PlannedGrasp) -> dict:
@@ -47,20 +44,10 @@ def grasp_from_json(data: dict, where: str = "plan") -> PlannedGrasp:
 
 
 def write_text_atomically(path: pathlib.Path, text: str) -> None:
-    """`text` into `path` via a temporary file in the same folder (fsynced, renamed)."""
+    """`text` into `path`, its folder made if needed (coorgrasp_drake.atomic_files)."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                               suffix=TEMPORARY_SUFFIX)
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_files.write_text_atomically(path, text)
 
 
 def save_planned(grasp: PlannedGrasp, path) -> pathlib.Path:

@@ -8,11 +8,19 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from coorgrasp_drake.atomic_files import replacing
 from coorgrasp_drake.controllers.registry import LABELS, TABLE_ORDER
 from coorgrasp_drake.sims.report.stats import hand_average, ordered, pooled_stats
 from coorgrasp_drake.sims.report.tables import method_order
 
 PNG_DPI = 120
+
+
+def save_png(figure: Figure, path, dpi: int = PNG_DPI) -> pathlib.Path:
+    """`figure` as a PNG at `path`, written whole or not at all (atomic_files)."""
+    with replacing(path) as temporary:
+        figure.savefig(temporary, dpi=dpi, format="png")
+    return pathlib.Path(path)
 
 
 def new_figure(rows: int, columns: int, size):
@@ -23,8 +31,7 @@ def new_figure(rows: int, columns: int, size):
 
 def plot_offsets(stats: dict[tuple, dict], engine: str, path: pathlib.Path) -> pathlib.Path:
     """Fig. 8 of `engine` saved as PNG at `path` (see `offsets_figure`)."""
-    offsets_figure(stats, engine).savefig(path, dpi=PNG_DPI)
-    return path
+    return save_png(offsets_figure(stats, engine), path)
 
 
 def offsets_figure(stats: dict[tuple, dict], engine: str) -> Figure:
@@ -78,7 +85,7 @@ def plot_noise(rows: Sequence[dict], engine: str, path: pathlib.Path) -> pathlib
         axis.grid(alpha=0.3)
     axes[0, 0].legend()
     figure.suptitle(f"{engine}: tactile noise (offset {offset:g} cm, all hands)")
-    figure.savefig(path, dpi=PNG_DPI)
+    save_png(figure, path)
     return path
 
 
@@ -101,5 +108,5 @@ def plot_wall_times(data: dict, path: pathlib.Path) -> pathlib.Path:
     axis.set_ylabel("wall s / episode (mean)")
     axis.grid(axis="y", alpha=0.3)
     axis.legend(fontsize="small")
-    figure.savefig(path, dpi=PNG_DPI)
+    save_png(figure, path)
     return path

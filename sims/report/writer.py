@@ -11,10 +11,12 @@ the paper's findings (`findings.py`), the authors' results on the same episodes
 from __future__ import annotations
 
 import csv
+import io
 import json
 import pathlib
 from collections import Counter
 
+from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.sims.bench.store import json_safe
 from coorgrasp_drake.sims.report.authors import compare_reference, load_reference, reference_tables
@@ -116,12 +118,13 @@ def _write_report(results: pathlib.Path, reference) -> list[pathlib.Path]:
     paths.append(wall_path)
 
     md_path, csv_path, json_path = (results / f"report.{ext}" for ext in ("md", "csv", "json"))
-    md_path.write_text("\n".join(markdown))
-    with csv_path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=CSV_FIELDS, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(csv_lines(stats, comparison))
-    json_path.write_text(json.dumps(json_safe({
+    write_text_atomically(md_path, "\n".join(markdown))
+    table = io.StringIO(newline="")
+    writer = csv.DictWriter(table, fieldnames=CSV_FIELDS, extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(csv_lines(stats, comparison))
+    write_text_atomically(csv_path, table.getvalue())
+    write_text_atomically(json_path, json.dumps(json_safe({
         "results": results.resolve().name, "episodes": len(rows),
         "statuses": dict(Counter(row["status"] for row in rows)),
         "groups": [{"engine": k[0], "offset_cm": k[1], "noise": k[2], "hand": k[3],
