@@ -15,6 +15,9 @@ pose and scale. Our JSON format (`coorgrasp-plan/1`) holds exactly that:
       "q_pregrasp": [...], "q_grasp": [...], "q_squeeze": [...]   # m / rad, same order
     }
 
+Reading checks every field (the bounds, the file and its JSON, and the messages naming the
+field are in `plan_checks`, as is `check_plan_against_hand`, re-exported here).
+
 The authors' records give the hand-base pose (x y z qw qx qy qz) instead of the
 six dummy-arm joints; `dummy_arm_joints` converts it in closed form: the slides
 are the translation and the hinges the intrinsic X-Y-Z Euler angles
@@ -33,29 +36,27 @@ import numpy as np
 
 from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.plan import POSES, GraspPlan
+from coorgrasp_drake.plan_checks import (
+    MAX_JOINT_VALUE,
+    SCALE_RANGE,
+    SIZE_RANGE,
+    brief,
+    brief_text,
+    check_plan_against_hand,  # noqa: F401 - re-exported
+    check_tree,
+    checked_numbers,
+    field_error,
+    json_kind,
+    read_plan_json,
+    require,
+    short_repr,
+)
 
 FORMAT = "coorgrasp-plan/1"
 ARM_JOINTS = ("dummy_TransXJ", "dummy_TransYJ", "dummy_TransZJ",
               "dummy_RotXJ", "dummy_RotYJ", "dummy_RotZJ")
 BASE_POSE = ("base_x", "base_y", "base_z", "base_qw", "base_qx", "base_qy", "base_qz")
 PRIMITIVES = ("box", "cylinder", "sphere", "capsule", "ellipsoid")
-# Bounds of what a plan file may hold. A primitive's dimensions, m: below a millimetre MuJoCo
-# refuses the geometry (its mjMINVAL) and the hand cannot hold it; above 1 m it is not an object
-# for a hand. An object's scale (mesh objects are unit-scale folders; the dgn_subset's are
-# 0.06-0.15). Joint values, m or rad, before the hand's own limits are known. Nesting of the
-# JSON and the size of a plan file.
-SIZE_RANGE = (1e-3, 1.0)
-SCALE_RANGE = (1e-3, 10.0)
-MAX_JOINT_VALUE = 100.0
-MAX_JSON_DEPTH = 20
-MAX_PLAN_BYTES = 10_000_000
-# How far a plan may exceed its hand's joint limits (m or rad): the solvers' and the planners'
-# rounding, not a real violation.
-LIMIT_TOLERANCE = 1e-3
-# Where the object may be, m: its origin at most this far below the table top (z = 0) ...
-TABLE_TOLERANCE = 0.01
-# ... and at most this far from the hand base at the grasp (the dgn_subset's largest: 0.2).
-MAX_REACH = 0.5
 
 
 @dataclass(frozen=True)
@@ -87,9 +88,9 @@ class ObjectDescription:
                     math.isfinite(v) and low <= v <= high for v in self.size):
                 raise InvalidInput(f"object 'size' of a {self.shape} must be {sizes[self.shape]} "
                                    f"lengths in m, {low:g} to {high:g}, got "
-                                   f"{_brief(list(self.size))}")
+                                   f"{brief(list(self.size))}")
         else:
-            raise InvalidInput(f"object 'shape' {_short_repr(self.shape)} is unknown; use one of "
+            raise InvalidInput(f"object 'shape' {short_repr(self.shape)} is unknown; use one of "
                                f"{', '.join(PRIMITIVES)} or give 'mesh_dir'")
 
     @staticmethod
@@ -98,34 +99,34 @@ class ObjectDescription:
         """The description of a plan's `object` field; InvalidInput names `where` and the
         field."""
         if not isinstance(data, dict):
-            raise _field_error(where, "object", data, "give {\"shape\": ..., \"size\": [...]} "
-                               "or {\"mesh_dir\": \"FOLDER\"}")
+            raise field_error(where, "object", data, "give {\"shape\": ..., \"size\": [...]} "
+                              "or {\"mesh_dir\": \"FOLDER\"}")
         name = data.get("name")
         if name is not None and not isinstance(name, str):
-            raise _field_error(where, "object.name", name, "give a string (or leave it out)")
+            raise field_error(where, "object.name", name, "give a string (or leave it out)")
         if "mesh_dir" in data:
             mesh_dir = data["mesh_dir"]
             if not isinstance(mesh_dir, str) or not mesh_dir.strip():
-                raise _field_error(where, "object.mesh_dir", mesh_dir,
-                                   "give the path of a folder of convex_piece_*.obj")
+                raise field_error(where, "object.mesh_dir", mesh_dir,
+                                  "give the path of a folder of convex_piece_*.obj")
             path = pathlib.Path(mesh_dir)
             if base is not None and not path.is_absolute():
                 path = base / path
             return ObjectDescription("mesh", mesh_dir=str(path),
                                      name=path.name if name is None else name)
         if "shape" not in data:
-            raise _field_error(where, "object", data, "give 'shape' and 'size', or 'mesh_dir'")
+            raise field_error(where, "object", data, "give 'shape' and 'size', or 'mesh_dir'")
         shape = data["shape"]
         if not isinstance(shape, str) or shape not in PRIMITIVES:
-            raise _field_error(where, "object.shape", shape,
-                               f"'shape' {_short_repr(shape)} is unknown; use one of "
-                               f"{', '.join(PRIMITIVES)}, or give 'mesh_dir'")
+            raise field_error(where, "object.shape", shape,
+                              f"'shape' {short_repr(shape)} is unknown; use one of "
+                              f"{', '.join(PRIMITIVES)}, or give 'mesh_dir'")
         size = data.get("size", ())
         count = {"box": 3, "cylinder": 2, "sphere": 1, "capsule": 2, "ellipsoid": 3}[shape]
         if not isinstance(size, list) or len(size) != count:
-            raise _field_error(where, "object.size", size, f"the size of a {shape} must be "
-                               f"{count} positive lengths in m")
-        size = _numbers(size, where, "object.size", None, *SIZE_RANGE, unit="m")
+            raise field_error(where, "object.size", size, f"the size of a {shape} must be "
+                              f"{count} positive lengths in m")
+        size = checked_numbers(size, where, "object.size", None, *SIZE_RANGE, unit="m")
         try:
             return ObjectDescription(shape, tuple(size), name=shape if name is None else name)
         except InvalidInput as error:
@@ -166,11 +167,6 @@ class PlannedGrasp:
         return self.plan.name
 
 
-def _require(data: dict, key: str, where: str):
-    if key not in data:
-        raise InvalidInput(f"{where}: missing field '{key}'")
-    return data[key]
-
 
 def plan_from_json(data: dict, base: pathlib.Path | None = None, where: str = "plan"
                    ) -> PlannedGrasp:
@@ -181,14 +177,14 @@ def plan_from_json(data: dict, base: pathlib.Path | None = None, where: str = "p
     """
     if not isinstance(data, dict):
         raise InvalidInput(f"{where}: a plan is a JSON object with the fields of {FORMAT}, "
-                           f"not {_kind(data)}")
-    _check_tree(data, where, "", 0)
+                           f"not {json_kind(data)}")
+    check_tree(data, where, "", 0)
     try:
         return _plan_from_json(data, base, where)
     except InvalidInput:
         raise
     except (TypeError, ValueError, OverflowError) as error:  # a case the checks missed
-        raise InvalidInput(f"{where}: {_brief_text(error)}; compare with "
+        raise InvalidInput(f"{where}: {brief_text(error)}; compare with "
                            "sims/examples/builtin_can.json") from None
 
 
@@ -200,54 +196,54 @@ OBJECT_KEYS = ("shape", "size", "mesh_dir", "name")
 def _plan_from_json(data: dict, base: pathlib.Path | None, where: str) -> PlannedGrasp:
     for key in data:
         if key not in PLAN_KEYS:
-            raise _field_error(where, str(key), data[key], f"unknown field; a plan has "
-                               f"{', '.join(PLAN_KEYS)}")
+            raise field_error(where, str(key), data[key], f"unknown field; a plan has "
+                              f"{', '.join(PLAN_KEYS)}")
     if isinstance(data.get("object"), dict):
         for key in data["object"]:
             if key not in OBJECT_KEYS:
-                raise _field_error(where, f"object.{key}", data["object"][key],
-                                   f"unknown field; an object has {', '.join(OBJECT_KEYS)}")
+                raise field_error(where, f"object.{key}", data["object"][key],
+                                  f"unknown field; an object has {', '.join(OBJECT_KEYS)}")
     source = data.get("source", "")
     if not isinstance(source, str):
-        raise _field_error(where, "source", source, "give a string (or leave it out)")
+        raise field_error(where, "source", source, "give a string (or leave it out)")
     fmt = data.get("format", FORMAT)
     if fmt != FORMAT:
-        raise _field_error(where, "format", fmt, f"format {_brief(fmt)} is not {FORMAT!r}")
+        raise field_error(where, "format", fmt, f"format {brief(fmt)} is not {FORMAT!r}")
     name = data.get("name", where)
     if not isinstance(name, str) or not name:
-        raise _field_error(where, "name", name, "give a non-empty string")
-    names = _require(data, "joint_names", where)
+        raise field_error(where, "name", name, "give a non-empty string")
+    names = require(data, "joint_names", where)
     if not isinstance(names, list) or not names:
-        raise _field_error(where, "joint_names", names, "give a list of joint names")
+        raise field_error(where, "joint_names", names, "give a list of joint names")
     for index, joint in enumerate(names):
         if not isinstance(joint, str) or not joint:
-            raise _field_error(where, f"joint_names[{index}]", joint, "give a joint name")
+            raise field_error(where, f"joint_names[{index}]", joint, "give a joint name")
     repeated = sorted({j for j in names if names.count(j) > 1})
     if repeated:
-        raise _field_error(where, "joint_names", repeated[0], "every joint is named once")
+        raise field_error(where, "joint_names", repeated[0], "every joint is named once")
     poses = []
     for pose in POSES:
-        values = _require(data, pose, where)
+        values = require(data, pose, where)
         if isinstance(values, list) and len(values) != len(names):
-            raise _field_error(where, pose, values, f"{pose} must have one value per joint "
-                               f"({len(names)}), got {len(values)}")
-        poses.append(_numbers(values, where, pose, len(names), -MAX_JOINT_VALUE,
-                              MAX_JOINT_VALUE, unit="m or rad"))
+            raise field_error(where, pose, values, f"{pose} must have one value per joint "
+                              f"({len(names)}), got {len(values)}")
+        poses.append(checked_numbers(values, where, pose, len(names), -MAX_JOINT_VALUE,
+                                     MAX_JOINT_VALUE, unit="m or rad"))
     plan = GraspPlan(tuple(names), *poses, name=name)
     meta = data.get("meta", {})
     if not isinstance(meta, dict):
-        raise _field_error(where, "meta", meta, "'meta' must be a JSON object (the planner's "
-                           "notes)")
-    hand = _require(data, "hand", where)
+        raise field_error(where, "meta", meta, "'meta' must be a JSON object (the planner's "
+                          "notes)")
+    hand = require(data, "hand", where)
     if not isinstance(hand, str) or not hand:
-        raise _field_error(where, "hand", hand, "give the hand's name, e.g. \"allegro\"")
-    pose = _numbers(_require(data, "object_pose", where), where, "object_pose", 7, -1e3, 1e3,
-                    unit="x y z (m) qw qx qy qz")
+        raise field_error(where, "hand", hand, "give the hand's name, e.g. \"allegro\"")
+    pose = checked_numbers(require(data, "object_pose", where), where, "object_pose", 7, -1e3, 1e3,
+                           unit="x y z (m) qw qx qy qz")
     scale = data.get("object_scale", 1.0)
-    _numbers([scale], where, "object_scale", 1, *SCALE_RANGE)
+    checked_numbers([scale], where, "object_scale", 1, *SCALE_RANGE)
     try:
         return PlannedGrasp(plan, hand,
-                            ObjectDescription.from_json(_require(data, "object", where), base,
+                            ObjectDescription.from_json(require(data, "object", where), base,
                                                         where),
                             np.asarray(pose, float), float(scale), source=where,
                             meta=dict(meta))
@@ -255,75 +251,6 @@ def _plan_from_json(data: dict, base: pathlib.Path | None, where: str) -> Planne
         text = str(error)
         raise InvalidInput(text if text.startswith(where) else f"{where}: {text}") from None
 
-
-def _kind(value) -> str:
-    return {bool: "true/false", int: "an integer", float: "a number", str: "a string",
-            list: "a list", dict: "an object", type(None): "null"}.get(type(value),
-                                                                       type(value).__name__)
-
-
-def _brief(value, limit: int = 80) -> str:
-    text = json.dumps(value) if isinstance(value, (list, dict, str)) else repr(value)
-    return text if len(text) <= limit else f"{text[:limit - 15]}... ({len(text)} chars)"
-
-
-def _short_repr(value) -> str:
-    return repr(value) if isinstance(value, str) and len(value) < 60 else _brief(value)
-
-
-def _brief_text(error) -> str:
-    text = " ".join(str(error).split())
-    return text if len(text) <= 200 else text[:185] + "..."
-
-
-def _field_error(where: str, field: str, value, fix: str) -> InvalidInput:
-    return InvalidInput(f"{where}: field '{field}' = {_brief(value)} is invalid: {fix}")
-
-
-def _numbers(values, where: str, field: str, count: int | None, low: float, high: float,
-             unit: str = "") -> list[float]:
-    """`values` as floats: a list (of `count` entries), each a finite number in [low, high]."""
-    if not isinstance(values, (list, tuple)):
-        raise _field_error(where, field, values, f"give a list of numbers ({unit or 'm'})")
-    if count is not None and len(values) != count:
-        raise _field_error(where, field, values, f"give {count} numbers ({unit}), got "
-                           f"{len(values)}" if unit else f"give {count} number(s), got "
-                           f"{len(values)}")
-    out = []
-    for index, value in enumerate(values):
-        at = f"{field}[{index}]" if count != 1 else field
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise _field_error(where, at, value, f"give a number, not {_kind(value)}")
-        number = float(value) if abs(value) < 1e300 else math.inf
-        if not (math.isfinite(number) and low <= number <= high):
-            raise _field_error(where, at, value, f"give a finite number from {low:g} to "
-                               f"{high:g}" + (f" ({unit})" if unit else ""))
-        out.append(number)
-    return out
-
-
-def _check_tree(value, where: str, path: str, depth: int) -> None:
-    """No nesting deeper than MAX_JSON_DEPTH and no string that is not text (a lone UTF-16
-    surrogate), each named by its path."""
-    if depth > MAX_JSON_DEPTH:
-        raise InvalidInput(f"{where}: field '{path}' is nested more than {MAX_JSON_DEPTH} "
-                           "levels deep; a plan file needs three")
-    if isinstance(value, _JsonConstant):
-        raise InvalidInput(f"{where}: field '{path or 'value'}' = {value} is invalid: "
-                           f"{value} is not a number JSON allows; give a finite number")
-    if isinstance(value, str):
-        try:
-            value.encode("utf-8")
-        except UnicodeEncodeError:
-            raise InvalidInput(f"{where}: field '{path or 'value'}' holds a lone surrogate "
-                               "(\\ud800-\\udfff) that is not text; fix the string") from None
-    elif isinstance(value, dict):
-        for key, item in value.items():
-            _check_tree(key, where, path or "key", depth + 1)
-            _check_tree(item, where, f"{path}.{key}" if path else str(key), depth + 1)
-    elif isinstance(value, list):
-        for index, item in enumerate(value):
-            _check_tree(item, where, f"{path}[{index}]", depth + 1)
 
 
 def plan_to_json(grasp: PlannedGrasp) -> dict:
@@ -350,88 +277,6 @@ def load_plan(path) -> PlannedGrasp:
     path = pathlib.Path(path)
     return plan_from_json(read_plan_json(path), path.parent, str(path))
 
-
-class _JsonConstant(str):
-    """NaN, Infinity or -Infinity in a plan file (not JSON; Python's reader accepts them):
-    kept as a marker so that the field check names where it stands."""
-
-
-def _reject_constant(name: str):
-    return _JsonConstant(name)
-
-
-def read_plan_json(path) -> object:
-    """The JSON content of a plan file, with one clear InvalidInput for every way it can fail."""
-    path = pathlib.Path(path)
-    try:
-        with path.open("rb") as stream:
-            raw = stream.read(MAX_PLAN_BYTES + 1)
-    except IsADirectoryError:
-        raise InvalidInput(f"{path}: is a folder, not a plan file") from None
-    except OSError as error:
-        raise InvalidInput(f"{path}: cannot be read ({error.strerror or error})") from None
-    if len(raw) > MAX_PLAN_BYTES:
-        raise InvalidInput(f"{path}: larger than {MAX_PLAN_BYTES} bytes; a plan file holds "
-                           "one grasp")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise InvalidInput(f"{path}: not UTF-8 text (byte {error.start}); save the plan as "
-                           "UTF-8 JSON") from None
-    try:
-        return json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as error:
-        raise InvalidInput(f"{path}: not valid JSON ({error})") from None
-    except RecursionError:
-        raise InvalidInput(f"{path}: nested too deeply to be a plan file") from None
-    except ValueError as error:  # NaN/Infinity, or an integer of thousands of digits
-        raise InvalidInput(f"{path}: {_brief_text(error)}") from None
-
-
-def check_plan_against_hand(grasp: PlannedGrasp, hand) -> None:
-    """Raise InvalidInput unless `grasp` fits `hand` (an AssembledHand): it names no joint
-    the hand lacks (joints its spec removes are allowed), keeps every joint of every pose
-    within the hand's limits (LIMIT_TOLERANCE), and puts the object on the table
-    (origin z >= -TABLE_TOLERANCE) within MAX_REACH of the hand base at the grasp."""
-    where = grasp.source or grasp.name
-    removed = set(getattr(getattr(hand, "spec", None), "remove_joints", ()) or ())
-    unknown = [j for j in grasp.plan.joint_names if j not in hand.joint_names
-               and j not in removed]
-    if unknown:
-        raise InvalidInput(f"{where}: field 'joint_names' names {_brief(unknown[:3])}, not "
-                           f"joints of hand {hand.name!r} (its joints: "
-                           f"{', '.join(hand.joint_names[6:12])}, ...); use the hand's names")
-    index = [grasp.plan.joint_names.index(j) for j in hand.joint_names
-             if j in grasp.plan.joint_names]
-    names = [j for j in hand.joint_names if j in grasp.plan.joint_names]
-    lower = np.asarray(hand.q_lower, float)[[hand.joint_names.index(j) for j in names]]
-    upper = np.asarray(hand.q_upper, float)[[hand.joint_names.index(j) for j in names]]
-    for pose in POSES:
-        q = getattr(grasp.plan, pose)[index]
-        beyond = np.maximum(lower - q, q - upper)
-        worst = int(np.argmax(beyond))
-        if beyond[worst] > LIMIT_TOLERANCE:
-            column = grasp.plan.joint_names.index(names[worst])
-            raise InvalidInput(
-                f"{where}: field '{pose}[{column}]' ({names[worst]}) = {q[worst]:.6g} is "
-                f"outside hand {hand.name!r}'s joint limits [{lower[worst]:.4g}, "
-                f"{upper[worst]:.4g}] (m or rad); give a value within them")
-    x, y, z = grasp.object_pose[:3]
-    if z < -TABLE_TOLERANCE:
-        raise InvalidInput(f"{where}: field 'object_pose[2]' = {z:.6g} puts the object under "
-                           "the table (its top is z = 0 m); give the pose of the object "
-                           "resting on it")
-    arm = [grasp.plan.joint_names.index(j) for j in hand.arm_joint_names[:3]
-           if j in grasp.plan.joint_names]
-    if len(arm) == 3:
-        base = grasp.plan.q_grasp[arm]
-        distance = float(np.linalg.norm(grasp.object_pose[:3] - base))
-        if distance > MAX_REACH:
-            raise InvalidInput(
-                f"{where}: field 'object_pose' puts the object {distance:.3g} m from the hand "
-                f"base at the grasp ({base[0]:.3g}, {base[1]:.3g}, {base[2]:.3g}) m; the "
-                f"hand reaches {MAX_REACH} m: give the object pose the grasp was planned "
-                "for")
 
 
 def save_plan(grasp: PlannedGrasp, path) -> None:
@@ -514,22 +359,22 @@ def read_dgn_jsonl(path, hand: str, objects_root=None, *, use_recorded_arm: bool
         where = f"{path}:{line_number}"
         record = json.loads(line)
         if use_recorded_arm:
-            names = tuple(_require(record, "dummy_arm_joint_names", where))
-            q = [np.asarray(_require(record, f"dummy_arm_{p}_qpos", where), float)
+            names = tuple(require(record, "dummy_arm_joint_names", where))
+            q = [np.asarray(require(record, f"dummy_arm_{p}_qpos", where), float)
                  for p in ("pregrasp", "grasp", "squeeze")]
         else:
-            raw_names = _require(record, "joint_names", where)
+            raw_names = require(record, "joint_names", where)
             if tuple(raw_names[:7]) != BASE_POSE:
                 raise InvalidInput(f"{where}: joint_names must start with {BASE_POSE}")
             arm_names = record.get("dummy_arm_joint_names", ARM_JOINTS)[:6]
             names, q = _with_arm(arm_names, raw_names[7:], [
                 np.asarray(record[f"{p}_qpos"], float) for p in ("pregrasp", "grasp", "squeeze")])
-        object_id = _require(record, "object_id", where)
+        object_id = require(record, "object_id", where)
         plan = GraspPlan(names, *q, name=record.get("grasp_id", where))
         yield PlannedGrasp(plan, hand, ObjectDescription(
             "mesh", mesh_dir=str(root / object_id / "urdf" / "meshes"), name=object_id),
-            np.asarray(_require(record, "obj_pose", where), float),
-            float(_require(record, "obj_scale", where)), source=where)
+            np.asarray(require(record, "obj_pose", where), float),
+            float(require(record, "obj_scale", where)), source=where)
 
 
 def read_reference_npy(path, hand: str, hand_joint_names: Sequence[str], objects_root,
