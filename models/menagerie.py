@@ -1,8 +1,8 @@
 """Finds MuJoCo Menagerie model files through the `mujoco_menagerie` package.
 
 A local Menagerie copy found by the data rule (`coorgrasp_drake.data_paths`:
-$MENAGERIE_ROOT, else ../shared/menagerie beside the working folder or the
-source tree) is used offline; otherwise the package downloads the model once
+$MENAGERIE_ROOT, else shared/menagerie beside the working folder, one of its
+parents or the source tree) is used offline; otherwise the package downloads the model once
 into its own cache. Failures become one `ConfigError` that says how to fix them.
 """
 

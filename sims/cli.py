@@ -18,32 +18,28 @@ hardware_sim does; the flags override both.
 
 Exit codes: 0 done (demo: the grasp succeeded; bench: every episode ran),
 1 it ran but not everything went well (demo: failure, invalid start, degraded
-solve or error; bench: some episodes errored), 2 bad input (one line names the
-field and the fix; --debug shows the traceback). docs/cli.md has the details.
+solve or error; bench: some episodes errored), 2 bad input or a file that cannot
+be read or written (one line names the field or file and the fix; --debug shows the
+traceback). docs/cli.md has the details.
 
 As in Drake's examples, `main()` only parses: the work is done by
-`run_demo(*, scenario, ...)`, `coorgrasp_drake.sims.bench.run_benchmark` and
-`coorgrasp_drake.sims.report.write_report`.
+`coorgrasp_drake.sims.demo.run_demo(*, scenario, ...)`,
+`coorgrasp_drake.sims.bench.run_benchmark` and `coorgrasp_drake.sims.report.write_report`.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import logging
 import pathlib
 import re
 import sys
 import traceback
 import warnings
 
-from pydrake.geometry import Meshcat, MeshcatParams, StartMeshcat
-
-from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.controllers.registry import METHODS
 from coorgrasp_drake.exceptions import CoorgraspError
 from coorgrasp_drake.plan_io import ObjectDescription, PlannedGrasp
-from coorgrasp_drake.runtime import single_threaded_blas
 from coorgrasp_drake.sims.bench import (
     EPISODES_FILE,
     BenchConfig,
@@ -60,11 +56,11 @@ from coorgrasp_drake.sims.bench.store import (
     read_rows,
     resume_counts,
 )
+from coorgrasp_drake.sims.demo import run_demo
 from coorgrasp_drake.sims.engines.registry import ENGINES
-from coorgrasp_drake.sims.episode import check_plan_fits, run_episode
-from coorgrasp_drake.sims.episode_result import ERROR, SUCCESS, EpisodeResult
+from coorgrasp_drake.sims.episode import check_plan_fits
+from coorgrasp_drake.sims.episode_result import ERROR, SUCCESS
 from coorgrasp_drake.sims.plans import builtin_top_grasp, plan_from_text
-from coorgrasp_drake.sims.plots import plot_episode
 from coorgrasp_drake.sims.report import default_reference, write_report
 from coorgrasp_drake.sims.scenario import GraspScenario, load_scenario
 from coorgrasp_drake.sims.units import parse_offset
@@ -184,7 +180,8 @@ BENCH_DESCRIPTION = """Run a benchmark: hands x methods x grasps x offsets (x 8 
 Rows stream to OUT/episodes.jsonl (one per finished episode, fsynced); rerunning the
 same command resumes a killed run (--retry-errors reruns the episodes that errored).
 OUT/manifest.json records versions, machine and config. Then `coorgrasp report OUT`.
-Exit codes: 0 every episode ran, 1 some episodes errored, 2 bad input.
+Exit codes: 0 every episode ran, 1 some episodes errored, 2 bad input, or the results folder
+cannot be read or written (one line names the file).
 """
 
 REPORT_DESCRIPTION = """Tables and charts of a benchmark: RESULTS/report.{md,csv,json} and PNGs.
@@ -355,57 +352,6 @@ def scenario_from_args(args) -> tuple[GraspScenario, PlannedGrasp]:
     if args.hand is None and scenario.plan and grasp.hand and grasp.hand != scenario.hand:
         scenario.hand = grasp.hand  # the plan says which hand it is for
     return scenario.validate(), grasp
-
-
-def _quiet_meshcat() -> Meshcat:
-    """A Meshcat for writing a replay file only: on localhost, its URL not announced.
-
-    Drake's Meshcat always runs its websocket server; nobody is asked to open it.
-    """
-    logging.getLogger("drake").addFilter(
-        lambda record: "Meshcat listening" not in record.getMessage())
-    return Meshcat(MeshcatParams(host="localhost"))
-
-
-def run_demo(*, scenario: GraspScenario, grasp: PlannedGrasp | None = None,
-             html: pathlib.Path | None = None, plot: pathlib.Path | None = None,
-             meshcat: bool = False, realtime_rate: float = 1.0,
-             json_path: pathlib.Path | None = None, wait=input) -> EpisodeResult:
-    """One episode of `scenario`, its one-line summary printed, and the files asked for.
-
-    With `meshcat`, the episode runs at `realtime_rate` in a live Meshcat view that
-    stays up (replaying) until `wait` returns (Enter, or end of input).
-    """
-    single_threaded_blas()
-    if (meshcat or html) and scenario.engine != "drake":
-        raise CoorgraspError("--meshcat and --html need --engine drake (MuJoCo has no Meshcat "
-                             "view here)")
-    for path in (html, plot, json_path):
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-    viewer = StartMeshcat() if meshcat else (_quiet_meshcat() if html else None)
-    result = run_episode(scenario, grasp=grasp, meshcat=viewer,
-                         realtime_rate=realtime_rate if meshcat else 0.0)
-    print(f"{result.status} | {result.method} on {result.hand}: {result.name} | "
-          f"pos {result.pos_err_mm:.1f} mm, rot {result.rot_err_deg:.1f} deg, "
-          f"wrench {result.norm_wrench:.2f}, lift {100 * result.lift_height:.1f} cm | "
-          f"{result.ticks} ticks, {result.wall_s:.1f} s wall for {result.sim_s:.1f} s simulated"
-          + (f" | {result.message.splitlines()[0]}" if result.message else ""))
-    if html:
-        write_text_atomically(html, viewer.StaticHtml())
-        print(f"replay: {html}")
-    if plot and result.series.t:
-        plot_episode(result, plot, balance_threshold=scenario.controller.phase.balance_threshold)
-        print(f"plot: {plot}")
-    if json_path:
-        write_text_atomically(json_path, result.to_json())
-        print(f"row: {json_path}")
-    if meshcat:
-        print(f"the replay is in Meshcat at {viewer.web_url()} (its Animation panel plays it "
-              "again); press Enter to quit", flush=True)
-        with contextlib.suppress(EOFError, KeyboardInterrupt):
-            wait()
-    return result
 
 
 def demo(args) -> int:
