@@ -50,12 +50,8 @@ from coorgrasp_drake.sims.bench import (
     split_list,
 )
 from coorgrasp_drake.sims.bench.executors import EPISODES_PER_WORKER, WORKER_MEMORY_MB
-from coorgrasp_drake.sims.bench.store import (
-    check_results_folder,
-    foreign_rows,
-    read_rows,
-    resume_counts,
-)
+from coorgrasp_drake.sims.bench.results_folder import check_results_folder
+from coorgrasp_drake.sims.bench.store import foreign_rows, read_rows, resume_counts
 from coorgrasp_drake.sims.demo import run_demo
 from coorgrasp_drake.sims.engines.registry import ENGINES
 from coorgrasp_drake.sims.episode import check_plan_fits

@@ -24,7 +24,8 @@ from coorgrasp_drake.sims.bench import (
     run_benchmark,
     store,
 )
-from coorgrasp_drake.sims.bench.provenance import FP_ENV_KEYS
+from coorgrasp_drake.sims.bench.manifest import FORMAT, read_manifest
+from coorgrasp_drake.sims.bench.provenance import FP_ENV_KEYS, engine_version
 from coorgrasp_drake.sims.bench.spec import base_scenario, scenario_settings
 from coorgrasp_drake.sims.cli import main
 
@@ -49,7 +50,7 @@ def spec_row(spec, status="success", **fields) -> dict:
             "grasp": spec.grasp, "name": spec.grasp, "engine": spec.engine, "hand": spec.hand,
             "method": spec.method, "offset": spec.offset, "direction": spec.direction,
             "noise": spec.noise, "seed": spec.seed, "status": status,
-            "engine_version": store.engine_version(spec.engine), "pos_err_mm": 1.0,
+            "engine_version": engine_version(spec.engine), "pos_err_mm": 1.0,
             "wall_s": 1.0, "message": "", **fields}
 
 
@@ -130,7 +131,7 @@ def test_rows_of_another_engine_version_are_stale(plan_dir, tmp_path):
 
 def test_foreign_rows_are_counted_apart(plan_dir, tmp_path, capsys):
     specs = enumerate_episodes(config(plan_dir, max_grasps=2))
-    manifest = {"format": store.FORMAT, "runs": [{"id": "run-a", "settings_hash": "x"}],
+    manifest = {"format": FORMAT, "runs": [{"id": "run-a", "settings_hash": "x"}],
                 "settings": {}}
     ours, copied = spec_row(specs[0], run_id="run-a"), spec_row(specs[1], run_id="elsewhere")
     old = spec_row(specs[1], settings_hash="x")  # a row from before run ids, of the run
@@ -224,7 +225,7 @@ def test_a_corrupt_manifest_stops_bench_but_not_the_report(plan_dir, tmp_path, c
     out.mkdir()
     (out / "episodes.jsonl").write_text(json.dumps(spec_row(spec)) + "\n")
     (out / "manifest.json").write_bytes(content)
-    assert store.read_manifest(out / "manifest.json") is None or content.startswith(b'{"f')
+    assert read_manifest(out / "manifest.json") is None or content.startswith(b'{"f')
     assert main(bench_args(plan_dir, out, "--dry-run")) == 2
     one_line(capsys, "manifest.json", "move it away")
     assert main(bench_args(plan_dir, out)) == 2
@@ -327,7 +328,7 @@ def test_plan_folders_and_results_folders_are_told_apart(plan_dir, tmp_path, cap
     assert sorted(p.name for p in plan_dir.iterdir()) == before  # nothing written there
     results = tmp_path / "R"
     results.mkdir()
-    (results / "manifest.json").write_text(json.dumps({"format": store.FORMAT, "runs": []}))
+    (results / "manifest.json").write_text(json.dumps({"format": FORMAT, "runs": []}))
     assert main(bench_args(results, tmp_path / "out")) == 2
     one_line(capsys, "--grasps", "results folder")
 
@@ -399,7 +400,7 @@ def test_fuzzed_rows_give_exit_2_naming_the_file_line_and_field(plan_dir, tmp_pa
 
 def _manifests(rng: random.Random) -> list[tuple[bool, bytes]]:
     """(readable by bench, content) of damaged or odd manifests."""
-    valid = {"format": store.FORMAT, "runs": [{"id": "r1", "settings_hash": "s", "start": "x"}],
+    valid = {"format": FORMAT, "runs": [{"id": "r1", "settings_hash": "s", "start": "x"}],
              "settings": {"s": {}}, "latest_run": "r1"}
     text = json.dumps(valid)
     odd_run = rng.choice([{"id": []}, {"id": {"a": 1}, "settings_hash": [1]}, {},

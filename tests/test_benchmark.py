@@ -207,7 +207,7 @@ def test_the_runner_imports_ray_only_when_asked(tmp_path):
 # -- the results file and resume ----------------------------------------------------------------
 def spec_row(spec, status="success") -> dict:
     """A row as a worker writes it for `spec` (the fields the results store checks)."""
-    from coorgrasp_drake.sims.bench.store import engine_version
+    from coorgrasp_drake.sims.bench.provenance import engine_version
 
     return {"id": spec.id, "config_hash": spec.config_hash, "settings_hash": spec.settings_hash,
             "grasp": spec.grasp, "name": spec.grasp, "engine": spec.engine, "hand": spec.hand,

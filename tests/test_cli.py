@@ -18,7 +18,7 @@ from importlib import resources
 import pytest
 
 from coorgrasp_drake.plan_io import plan_to_json, save_plan
-from coorgrasp_drake.sims.bench.store import results_lock
+from coorgrasp_drake.sims.bench.results_folder import results_lock
 from coorgrasp_drake.sims.plans import builtin_top_grasp, plan_from_text
 
 SCRIPT = pathlib.Path(sys.executable).with_name("coorgrasp")

@@ -17,7 +17,7 @@ and `fp_env` themselves. An older folder gets them here, from what it holds:
 - the settings each `settings_hash` stands for go to the manifest's top-level
   `settings`; `fp_env` stays None (old runs did not record it);
 - a row without `engine_version` gets its run's recorded engine version;
-- the manifest gets today's layout (store.upgrade_manifest).
+- the manifest gets today's layout (manifest.upgrade_manifest).
 
 Rows are rewritten in order with these keys added and nothing else changed.
 """
@@ -37,8 +37,8 @@ from collections import defaultdict
 
 from coorgrasp_drake.atomic_files import write_bytes_atomically, write_text_atomically
 from coorgrasp_drake.exceptions import InvalidInput
+from coorgrasp_drake.sims.bench.manifest import HASHES, LEGACY_KEY, upgrade_manifest
 from coorgrasp_drake.sims.bench.spec import settings_hash
-from coorgrasp_drake.sims.bench.store import HASHES, LEGACY_KEY, upgrade_manifest
 
 ROWS_GZ, ROWS, MANIFEST = "episodes.jsonl.gz", "episodes.jsonl", "manifest.json"
 RECORDED, INFERRED, UNKNOWN = "recorded", "inferred", "unknown"

@@ -3,14 +3,15 @@
     from coorgrasp_drake.sims.bench import BenchConfig, run_benchmark
     run_benchmark(BenchConfig(hands=("shadow",), methods=("ours", "open_loop")), "results")
 
-or `coorgrasp bench ...`. The runner checks the results folder (`store`: not a
-file, not a plan folder, a readable manifest), enumerates the episodes (`spec`),
-compares them with the results store (skip finished ids, refuse stale ones),
+or `coorgrasp bench ...`. The runner checks the results folder (`results_folder`:
+not a file, not a plan folder, a readable manifest), enumerates the episodes
+(`spec`), compares them with the rows (`store`: skip finished ids, refuse stale ones),
 prepares the hands' cached models, hands the remaining tasks to an executor
 (`executors`: local processes by default, Ray with `use_ray`), and appends every
-row as it arrives, with a progress bar and the manifest's run entry. A run that
-stops on an exception or Ctrl-C records its outcome and the episodes it ran in
-the manifest before the exception goes on; its rows stay, and a rerun resumes.
+row as it arrives, with a progress bar and the manifest's run entry (`manifest`).
+A run that stops on an exception or Ctrl-C records its outcome and the episodes
+it ran in the manifest before the exception goes on; its rows stay, and a rerun
+resumes.
 """
 
 from __future__ import annotations
@@ -36,6 +37,12 @@ from coorgrasp_drake.sims.bench.executors import (
     run_local,
     run_ray,
 )
+from coorgrasp_drake.sims.bench.manifest import finish_manifest, start_manifest
+from coorgrasp_drake.sims.bench.results_folder import (
+    EPISODES_FILE,
+    check_results_folder,
+    results_lock,
+)
 from coorgrasp_drake.sims.bench.spec import (
     BenchConfig,
     base_scenario,
@@ -44,16 +51,7 @@ from coorgrasp_drake.sims.bench.spec import (
     scenario_settings,
     settings_hash,
 )
-from coorgrasp_drake.sims.bench.store import (
-    EPISODES_FILE,
-    append_row,
-    check_results_folder,
-    finish_manifest,
-    open_rows,
-    plan_resume,
-    results_lock,
-    start_manifest,
-)
+from coorgrasp_drake.sims.bench.store import append_row, open_rows, plan_resume
 from coorgrasp_drake.sims.bench.worker import data_environment
 
 

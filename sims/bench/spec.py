@@ -41,6 +41,7 @@ from coorgrasp_drake.controllers.registry import METHODS, canonical_method
 from coorgrasp_drake.data_paths import DGN_HANDS, dgn_root
 from coorgrasp_drake.exceptions import ConfigError, CoorgraspError, InvalidInput, UnknownName
 from coorgrasp_drake.plan_io import load_plan, plan_to_json
+from coorgrasp_drake.sims.bench.results_folder import is_results_folder
 from coorgrasp_drake.sims.engines.registry import ENGINES
 from coorgrasp_drake.sims.plans import dgn_grasps
 from coorgrasp_drake.sims.scenario import GraspScenario, load_scenario, scenario_to_dict
@@ -233,8 +234,6 @@ def grasp_sets(config: BenchConfig) -> dict[str, list[tuple[str, dict]]]:
                 raise ConfigError("--hands", hand, str(error)) from None
             out[hand] = [(f"dgn{i:02d}", plan_to_json(g)) for i, g in enumerate(grasps)]
     else:
-        from coorgrasp_drake.sims.bench.store import is_results_folder  # store imports spec
-
         folder = pathlib.Path(config.grasps).resolve()
         if folder.is_dir() and is_results_folder(folder):
             raise ConfigError("--grasps", config.grasps, "it is a results folder of `coorgrasp "

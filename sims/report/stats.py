@@ -30,8 +30,9 @@ import numpy as np
 from coorgrasp_drake.controllers.registry import TABLE_ORDER
 from coorgrasp_drake.data_paths import DGN_HANDS
 from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
-from coorgrasp_drake.sims.bench import store
-from coorgrasp_drake.sims.bench.store import EPISODES_FILE, MANIFEST_FILE, read_rows
+from coorgrasp_drake.sims.bench import manifest as bench_manifest
+from coorgrasp_drake.sims.bench.results_folder import EPISODES_FILE, MANIFEST_FILE
+from coorgrasp_drake.sims.bench.store import read_rows
 from coorgrasp_drake.sims.episode_result import DEGRADED, FAILURE, STATUSES, SUCCESS
 
 METRICS = ("pos_err_mm", "rot_err_deg", "norm_wrench")
@@ -140,7 +141,7 @@ def load_manifest(path: pathlib.Path) -> dict:
     MANIFEST_PROBLEM."""
     if not path.exists():
         return {}
-    reader = getattr(store, "read_manifest", None)
+    reader = getattr(bench_manifest, "read_manifest", None)
     try:
         manifest = reader(path) if reader is not None else json.loads(path.read_bytes())
     except Exception as error:  # whatever a damaged manifest raises, the report ignores it
