@@ -167,7 +167,6 @@ class PlannedGrasp:
         return self.plan.name
 
 
-
 def plan_from_json(data: dict, base: pathlib.Path | None = None, where: str = "plan"
                    ) -> PlannedGrasp:
     """Validate and read one plan dict of our format.
@@ -252,7 +251,6 @@ def _plan_from_json(data: dict, base: pathlib.Path | None, where: str) -> Planne
         raise InvalidInput(text if text.startswith(where) else f"{where}: {text}") from None
 
 
-
 def plan_to_json(grasp: PlannedGrasp) -> dict:
     """Our JSON format of `grasp`; its `meta` (e.g. the planner's object id and quality)
     is kept when not empty."""
@@ -276,7 +274,6 @@ def load_plan(path) -> PlannedGrasp:
     """
     path = pathlib.Path(path)
     return plan_from_json(read_plan_json(path), path.parent, str(path))
-
 
 
 def save_plan(grasp: PlannedGrasp, path) -> None:
