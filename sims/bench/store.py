@@ -32,13 +32,7 @@ from collections.abc import Iterable, Sequence
 from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.exceptions import ConfigError, InvalidInput
 from coorgrasp_drake.sims.bench.provenance import engine_version
-from coorgrasp_drake.sims.bench.results_folder import (
-    EPISODES_FILE,  # noqa: F401 - re-exported for the committed sims/report/doc_blocks.py
-    MANIFEST_FILE,  # noqa: F401 - (its split imports them from results_folder)
-    io_error,
-    require_file_or_nothing,
-    results_io,
-)
+from coorgrasp_drake.sims.bench.results_folder import io_error, require_file_or_nothing, results_io
 from coorgrasp_drake.sims.bench.row_check import check_row
 
 ERROR_STATUS = "error"
