@@ -36,6 +36,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from coorgrasp_drake.atomic_files import write_text_atomically
 from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
 from coorgrasp_drake.sims.report import doc_block_values
 from coorgrasp_drake.sims.report.doc_block_inputs import (
@@ -160,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     sys.stdout.writelines(difflib.unified_diff(
                         block.body.splitlines(True), body.splitlines(True), "doc", "rows"))
             if changed and not options.check:
-                path.write_text(new_text)
+                write_text_atomically(path, new_text)
     except CoorgraspError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
