@@ -11,11 +11,13 @@ import pathlib
 import random
 import subprocess
 import sys
+from importlib import metadata
 
 import pytest
 from conftest import SHORT_SCENARIO
 from threadpoolctl import threadpool_info
 
+from coorgrasp_drake._source_tree import checkout_root
 from coorgrasp_drake.exceptions import ConfigError, ResultsIOError
 from coorgrasp_drake.sims.bench import (
     BenchConfig,
@@ -86,9 +88,17 @@ def test_another_seed_reruns_or_refuses_and_rows_record_what_made_them(plan_dir,
     (row,) = read_rows(out / "episodes.jsonl")
     manifest = json.loads((out / "manifest.json").read_text())
     (run,) = manifest["runs"]
-    # provenance: the commit of this checkout, the worker's BLAS kernel, the run that wrote it
-    assert len(row["commit"]) == 40 and row["commit"] in heads
-    assert isinstance(row["dirty"], bool) and row["run_id"] == run["id"] == manifest["latest_run"]
+    # provenance: the commit of this checkout (none for an installed copy, as CI tests the
+    # wheel: its package version says which code), the worker's BLAS kernel, the run
+    if checkout_root() is None:
+        heads, dirty_kinds = {None}, (type(None),)
+        assert row["package_version"] == metadata.version("coorgrasp-drake")
+    else:
+        assert len(row["commit"]) == 40
+        dirty_kinds = (bool,)
+    assert row["commit"] in heads
+    assert isinstance(row["dirty"], dirty_kinds)
+    assert row["run_id"] == run["id"] == manifest["latest_run"]
     blas = next(e for e in threadpool_info() if e["user_api"] == "blas"
                 and "numpy" in e["filepath"])
     assert set(row["fp_env"]) == set(FP_ENV_KEYS)
@@ -96,7 +106,7 @@ def test_another_seed_reruns_or_refuses_and_rows_record_what_made_them(plan_dir,
     assert row["fp_env"]["OPENBLAS_CORETYPE"] == os.environ.get("OPENBLAS_CORETYPE")
     assert row["engine_version"] and row["settings_hash"] == run["settings_hash"]
     assert run["versions"]["git"]["commit"] in heads
-    assert isinstance(run["versions"]["git"]["dirty"], bool)
+    assert isinstance(run["versions"]["git"]["dirty"], dirty_kinds)
     assert run["fp_env"]["kernel"] == blas["architecture"] and run["machine"]["cpu_count"]
     assert run["config"]["seed"] == 0 and run["outcome"] == "completed"
     settings = scenario_settings(base_scenario(SHORT_SCENARIO))
