@@ -482,6 +482,24 @@ def test_provenance_without_git_or_a_checkout_is_none_and_the_package_version(mo
     assert provenance.fp_environment()["OPENBLAS_CORETYPE"] == "SkylakeX"
 
 
+def test_reading_the_revision_never_writes_the_checkout(tmp_path):
+    """Before: `git status` refreshed a stale index, and a process killed (or out of its file
+    size limit) meanwhile left .git/index.lock behind, blocking every later git command."""
+    from coorgrasp_drake.sims.bench import provenance
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       cwd=tmp_path, check=True, capture_output=True)
+    git("init", "-q")
+    (tmp_path / "a.txt").write_text("a")
+    git("add", "a.txt")
+    git("commit", "-q", "-m", "a")
+    index = (tmp_path / ".git" / "index").read_bytes()
+    os.utime(tmp_path / "a.txt", (1, 1))  # stale stat data: a plain `git status` rewrites it
+    assert provenance._git(tmp_path, "status", "--porcelain", "--untracked-files=no") == ""
+    assert (tmp_path / ".git" / "index").read_bytes() == index
+
+
 @pytest.mark.cluster
 def test_ray_rows_record_their_workers_fp_env_and_the_run(plan_dir, tmp_path):
     ray = pytest.importorskip("ray")

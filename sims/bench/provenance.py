@@ -50,8 +50,10 @@ def _checkout_root() -> pathlib.Path | None:
 
 
 def _git(root: pathlib.Path, *args: str) -> str:
-    return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True,
-                          timeout=20, check=True).stdout.strip()
+    """git's output in `root`; GIT_OPTIONAL_LOCKS=0: reading the revision never writes the
+    checkout (no index refresh, so no index.lock left by a process killed meanwhile)."""
+    return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=20,
+                          check=True, env={**os.environ, "GIT_OPTIONAL_LOCKS": "0"}).stdout.strip()
 
 
 @functools.cache
