@@ -125,6 +125,19 @@ def test_initial_state_check_passes_for_the_demo():
     assert build_engine(GraspScenario()).start_problem() == ""
 
 
+def test_the_drake_stair_clock_covers_the_longest_episode_a_scenario_may_have():
+    """Before: the clock covered 60 s, so a valid 30 s + 30 s path stopped with a horizon
+    error about a minute into the episode."""
+    scenario = load_scenario(data="{controller: {path: {approach_duration: 30.0, "
+                             "grasp_duration: 30.0}}}", defaults=GraspScenario())
+    engine = build_engine(scenario.validate())
+    latch = engine.controller_diagram.GetSubsystemByName(
+        "command_interpolator").GetSubsystemByName("latch")
+    period = engine.settings.control_period
+    longest = (3 * len(engine.path) + engine.settings.lift_ticks + 5 + 1) * period
+    assert latch._horizon >= longest > 60.0
+
+
 def run_cli(*args, cwd=None):
     """The installed console script (as users run it), from a neutral working directory."""
     script = pathlib.Path(sys.executable).with_name("coorgrasp")

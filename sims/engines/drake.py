@@ -39,12 +39,24 @@ from coorgrasp_drake.systems import (
     SetGraspPlan,
     TactileEstimator,
 )
+from coorgrasp_drake.systems.command_interpolator import DEFAULT_HORIZON
 from coorgrasp_drake.systems.controller_diagram import status_port_names
 
 REPLAY_FPS = 32.0  # frames per second of a Meshcat recording
 # Where Meshcat's camera looks from, relative to the object (m): in front of the table and
 # above it, so the hand closing on the object fills the view.
 CAMERA_FROM_OBJECT = np.array([0.16, -0.24, 0.12])
+
+
+def stair_horizon(scenario: GraspScenario) -> float:
+    """s of simulated time the controller's command interpolator covers: the longest episode
+    the loop may run (sims/episode.max_ticks: three paths, the lift and its hold, 5 ticks),
+    and never less than its default, so every scenario the validation accepts fits."""
+    path, lift = scenario.controller.path, scenario.execution.lift
+    period = 1.0 / path.control_rate
+    ticks = 3 * (round(path.approach_duration / period) + round(path.grasp_duration / period))
+    longest = (ticks + 7) * period + lift.duration + lift.hold
+    return max(DEFAULT_HORIZON, longest)
 
 
 def frame_grasp(meshcat: Meshcat, p_WO: np.ndarray) -> None:
@@ -87,7 +99,7 @@ class DrakeEngine:
         self.controller_diagram = builder.AddNamedSystem("controller", MakeGraspController(
             self.controller, kinematics, execution=self.settings.execution,
             lift_substeps=self.settings.lift_substeps,
-            stage_spacing=self.settings.stage_spacing))
+            stage_spacing=self.settings.stage_spacing, horizon=stair_horizon(scenario)))
         sensing = [plant.GetBodyByName(name, self.station.robot)
                    for name in hand.sensing_body_names]
         self.estimator = builder.AddNamedSystem("tactile_estimator", TactileEstimator(
