@@ -33,9 +33,10 @@ authors_old:
   contact_model:
     qd_jacobian: reference
 
-# Ours made robust at first contact (issue 10): while the measured contacts cannot balance,
+# Ours made robust at first contact: while the measured contacts cannot balance,
 # the touching points' normal motion costs as much as their sliding, so the arm (free in
-# palm x/y) takes the fingers' path instead of pushing the not-yet-held object.
+# palm x/y) takes the fingers' path instead of pushing the not-yet-held object
+# (docs/design-decisions.md: why it is a preset, not the default).
 robust:
   approach:
     unbalanced_normal_motion_weight: 1000.0

@@ -1,11 +1,10 @@
 """Process-level settings for running controllers fast.
 
 The controller's matrices are small (tens of rows); OpenBLAS nevertheless
-starts worker threads for them, which then spin on the other core. Measured on
-the program benchmark (2 cores): 36 s wall / 59 s CPU with default threads,
-29 s wall / 29 s CPU with one BLAS thread. Applications (the CLI, benchmarks,
-batch workers) call `single_threaded_blas()` once; the library never changes
-process-wide settings by itself.
+starts worker threads for them, which then spin on the other cores and cost
+time (docs/benchmarks.md). Applications (the CLI, benchmarks, batch workers)
+call `single_threaded_blas()` once; the library never changes process-wide
+settings by itself.
 """
 
 from __future__ import annotations

@@ -96,11 +96,9 @@ class SceneConfig:
 
 
 def _default_plant() -> MultibodyPlantConfig:
-    # 5 ms with ramped commands (StationConfig): 1.4-1.5x faster than the reference's 4 ms
-    # stairs with the same dgn_subset outcomes. 10 ms was 2.3x faster on the dgn_subset but
-    # its free-body rotation diverged (omega dt ~ 1) on a quarter of the planned random_urdfs
-    # episodes at 2 cm (issue 12). SAP: under 'lagged' a grasped box slipped out of the
-    # Shadow hand during the lift (dgn_subset shadow grasp 1). See docs/design-decisions.md.
+    # 5 ms with ramped commands (StationConfig): faster than the reference's 4 ms stairs with
+    # its outcomes; 10 ms lets small free-spinning objects diverge, and SAP's 'lagged'
+    # approximation let a grasped box slip (docs/design-decisions.md, station defaults).
     return MultibodyPlantConfig(time_step=0.005, contact_model="hydroelastic_with_fallback",
                                 discrete_contact_approximation="sap")
 
@@ -127,10 +125,9 @@ class StationConfig:
     # (False: they fall back to point contact against the compliant object).
     robot_hydroelastic: bool = True
     robot_resolution_hint: float = 0.004  # m, mesh size of the robot's curved primitives
-    # m the object starts pressed into the table. Resting exactly on it, the object has no
-    # contact surface in the first step and falls g dt^2 (1 mm at 10 ms) into the stiff
-    # table, which threw 22-26 % of the planned random_urdfs objects before any touch at
-    # 10 ms (2 % at 5 ms); 0.02 mm: 0-0.4 % (issue 12, docs/design-decisions.md).
+    # m the object starts pressed into the table: resting exactly on it, it has no contact
+    # surface in the first step, falls g dt^2 into the stiff table and may be thrown
+    # (docs/design-decisions.md, the object's start depth).
     object_start_depth: float = 2.0e-5
     object_contact: ObjectContact = dc.field(default_factory=ObjectContact)
     # rad per plant step: the object's angular speed is capped at this / time_step (60 rad/s

@@ -5,9 +5,9 @@
 # The defaults of StationConfig.
 default: {}
 
-# The station of issues 3-11 (the Drake rows of docs/results/dgn_subset before issue 12):
-# 4 ms steps, the reference's 20 ms command stairs, the object starting just on the table,
-# no cap on the object's angular speed.
+# The station the rows of docs/results/dgn_subset_drake_reference were made with: 4 ms
+# steps, the reference's 20 ms command stairs, the object starting just on the table, no cap
+# on the object's angular speed.
 reference:
   plant:
     time_step: 0.004
@@ -18,8 +18,8 @@ reference:
 # Hand-object point contact (the robot geometry is not hydroelastic; object-table contact
 # stays hydroelastic) at 10 ms, with the reference's command stairs (a ramped lift let a
 # dropped box blow up on the table) and the object just on the table (its start depth moved
-# three Shadow dgn_subset outcomes at 10 ms). 10 ms is for the dgn_subset hands and objects:
-# a small planned object spinning free can diverge (docs/design-decisions.md, issue 12).
+# dgn_subset outcomes at 10 ms). 10 ms is for the dgn_subset hands and objects: a small
+# planned object spinning free can diverge at it (docs/design-decisions.md).
 fast:
   plant:
     time_step: 0.01

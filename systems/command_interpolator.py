@@ -12,9 +12,10 @@ the same numbers as `coorgrasp_drake.execution.staircase`, which the MuJoCo engi
 uses. s(t) depends on time alone (the control clock), so it is a C++ trajectory: a
 zero-order hold over the stair times up to `horizon`; a TrajectoryAffineSystem multiplies
 the latched step by s(t) I and an Adder adds q_prev. The plant's per-step evaluation of
-the desired position therefore stays in C++ (3 us per step against 40-50 us for a Python
-output port). With `substeps` = plant steps per period (the station's 'ramp'), the plant
-sees the joint targets move linearly from one command to the next.
+the desired position therefore stays in C++, an order of magnitude cheaper than a Python
+output port (docs/design-decisions.md). With `substeps` = plant steps per period (the
+station's 'ramp'), the plant sees the joint targets move linearly from one command to the
+next.
 """
 
 from __future__ import annotations

@@ -121,7 +121,7 @@ def _agreement(pairs: Sequence[tuple[dict, dict]]) -> dict:
     }
 
 
-# Two successful episodes agree when their position errors are this close, mm (issue 10).
+# Two successful episodes agree when their position errors are this close, mm.
 AGREEMENT_MM = 2.0
 # An episode of ours this much worse than the authors' is listed by name, mm.
 OUTLIER_MM = 5.0
