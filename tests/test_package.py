@@ -20,3 +20,14 @@ def test_public_api_is_exported():
 
     for name in coorgrasp_drake.__all__:
         assert hasattr(coorgrasp_drake, name), name
+
+
+def test_the_entry_points_are_importable_from_sims():
+    import coorgrasp_drake.sims as sims
+    from coorgrasp_drake.sims.episode import run_episode
+    from coorgrasp_drake.sims.station import MakeGraspStation
+
+    assert sims.run_episode is run_episode and sims.MakeGraspStation is MakeGraspStation
+    for name in sims.__all__:
+        assert getattr(sims, name).__name__ == name, name
+    from coorgrasp_drake.sims import load_scenario  # noqa: F401 - the `from` form works too
