@@ -83,6 +83,15 @@ def parse_line(line: bytes, path: pathlib.Path, number: int) -> dict:
     return row
 
 
+def parse_rows(data: bytes, path: pathlib.Path) -> list[dict]:
+    """The checked rows of the complete lines of `data`, the content of `path` (errors name
+    it); an unterminated last line is left out."""
+    complete = data.rfind(b"\n") + 1
+    return [parse_line(line, path, number)
+            for number, line in enumerate(data[:complete].split(b"\n"), start=1)
+            if line.strip()]
+
+
 def read_rows(path: pathlib.Path, *, repair: bool = False) -> list[dict]:
     """The checked rows of an episodes.jsonl ([] if it does not exist); an unterminated last
     line (a kill mid-write) is ignored.
@@ -98,10 +107,8 @@ def read_rows(path: pathlib.Path, *, repair: bool = False) -> list[dict]:
             return []
         require_file_or_nothing(path)
         data = path.read_bytes()
+    rows = parse_rows(data, path)
     complete = data.rfind(b"\n") + 1
-    rows = [parse_line(line, path, number)
-            for number, line in enumerate(data[:complete].split(b"\n"), start=1)
-            if line.strip()]
     if repair and complete < len(data):
         with results_io(path), path.open("r+b") as handle:
             handle.truncate(complete)

@@ -9,15 +9,11 @@ folder; the authors' rows (their per_episode.csv) are loaded once too, when a bl
 from __future__ import annotations
 
 import functools
-import gzip
 import pathlib
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
-from coorgrasp_drake.sims.bench.results_folder import EPISODES_FILE, MANIFEST_FILE
 from coorgrasp_drake.sims.report import authors, findings
 from coorgrasp_drake.sims.report.stats import group_stats, load_results, offset_cm
 
@@ -35,7 +31,7 @@ class Folder:
 
     def __init__(self, path: pathlib.Path):
         self.path = path
-        self.rows, self.manifest = _load(path)
+        self.rows, self.manifest = load_results(path)  # reads episodes.jsonl.gz as it is
 
     @functools.cached_property
     def by_id(self) -> dict[str, dict]:
@@ -57,20 +53,6 @@ class Folder:
 @functools.cache
 def folder(path: pathlib.Path) -> Folder:
     return Folder(path)
-
-
-def _load(path: pathlib.Path) -> tuple[list[dict], dict]:
-    """load_results of a folder; committed folders hold episodes.jsonl.gz, read the same way."""
-    if (path / EPISODES_FILE).is_file() or not (path / f"{EPISODES_FILE}.gz").is_file():
-        return load_results(path)
-    with tempfile.TemporaryDirectory() as scratch:
-        scratch = pathlib.Path(scratch)
-        with gzip.open(path / f"{EPISODES_FILE}.gz", "rb") as source, \
-                (scratch / EPISODES_FILE).open("wb") as target:
-            shutil.copyfileobj(source, target)
-        if (path / MANIFEST_FILE).is_file():
-            shutil.copy(path / MANIFEST_FILE, scratch / MANIFEST_FILE)
-        return load_results(scratch)
 
 
 @functools.cache

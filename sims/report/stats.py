@@ -19,9 +19,7 @@ import gzip
 import json
 import math
 import pathlib
-import shutil
 import statistics
-import tempfile
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Sequence
 
@@ -29,10 +27,10 @@ import numpy as np
 
 from coorgrasp_drake.controllers.registry import TABLE_ORDER
 from coorgrasp_drake.data_paths import DGN_HANDS
-from coorgrasp_drake.exceptions import CoorgraspError, InvalidInput
+from coorgrasp_drake.exceptions import InvalidInput
 from coorgrasp_drake.sims.bench import manifest as bench_manifest
 from coorgrasp_drake.sims.bench.results_folder import EPISODES_FILE, MANIFEST_FILE
-from coorgrasp_drake.sims.bench.store import read_rows
+from coorgrasp_drake.sims.bench.store import parse_rows, read_rows
 from coorgrasp_drake.sims.episode_result import DEGRADED, FAILURE, STATUSES, SUCCESS
 
 METRICS = ("pos_err_mm", "rot_err_deg", "norm_wrench")
@@ -80,19 +78,13 @@ def _read(path: pathlib.Path) -> list:
 
 
 def _read_gzipped_rows(path: pathlib.Path) -> list:
-    """The rows of a committed episodes.jsonl.gz, unpacked to a temporary file for read_rows."""
-    with tempfile.TemporaryDirectory() as folder:
-        plain = pathlib.Path(folder) / EPISODES_FILE
-        try:
-            with gzip.open(path, "rb") as source, plain.open("wb") as target:
-                shutil.copyfileobj(source, target)
-        except (OSError, EOFError) as error:
-            raise InvalidInput(f"{path}: not a readable gzip file ({error}); unpack it by hand "
-                               "or give another results folder") from None
-        try:
-            return _read(plain)
-        except CoorgraspError as error:  # named after the committed file, not the temporary
-            raise InvalidInput(str(error).replace(str(plain), str(path))) from None
+    """The checked rows of a committed episodes.jsonl.gz, read as they are."""
+    try:
+        data = gzip.decompress(path.read_bytes())
+    except (OSError, EOFError) as error:
+        raise InvalidInput(f"{path}: not a readable gzip file ({error}); unpack it by hand "
+                           "or give another results folder") from None
+    return parse_rows(data, path)
 
 
 def check_row(row, path: pathlib.Path, number: int) -> dict:
