@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import gzip
 import json
-import math
 import pathlib
 import statistics
 from collections import Counter, defaultdict
@@ -42,15 +41,10 @@ MANIFEST_PROBLEM = "report_manifest_problem"
 # Committed result folders hold their rows gzipped; the report reads them as they are.
 GZIPPED_EPISODES = EPISODES_FILE + ".gz"
 
-_TEXT_FIELDS = ("id", "engine", "hand", "method")
-_NUMBER_FIELDS = ("offset", "noise")
-_OPTIONAL_NUMBERS = (*METRICS, "wall_s", "worker_s", "solver_ms_mean", "peak_rss_mb")
-_OPTIONAL_TEXT = ("grasp", "name", "message", "worker_host", "settings_hash")
-
 
 def load_results(results: pathlib.Path) -> tuple[list[dict], dict]:
-    """The checked rows (one per id, the last written wins) and the manifest ({} if absent or
-    unreadable, then with MANIFEST_PROBLEM saying why)."""
+    """The rows, checked as the store reads them (one per id, the last written wins), and the
+    manifest ({} if absent or unreadable, then with MANIFEST_PROBLEM saying why)."""
     results = pathlib.Path(results)
     path = results / EPISODES_FILE
     if path.exists():
@@ -59,10 +53,7 @@ def load_results(results: pathlib.Path) -> tuple[list[dict], dict]:
         raw = _read_gzipped_rows(results / GZIPPED_EPISODES)
     else:
         raise InvalidInput(f"{path} not found: give the --out folder of a `coorgrasp bench` run")
-    by_id = {}
-    for number, row in enumerate(raw, start=1):
-        row = check_row(row, path, number)
-        by_id[row["id"]] = row
+    by_id = {row["id"]: row for row in raw}  # read_rows / parse_rows checked every row
     if not by_id:
         raise InvalidInput(f"{path} holds no finished episode yet; run `coorgrasp bench` first")
     return list(by_id.values()), load_manifest(results / MANIFEST_FILE)
@@ -85,46 +76,6 @@ def _read_gzipped_rows(path: pathlib.Path) -> list:
         raise InvalidInput(f"{path}: not a readable gzip file ({error}); unpack it by hand "
                            "or give another results folder") from None
     return parse_rows(data, path)
-
-
-def check_row(row, path: pathlib.Path, number: int) -> dict:
-    """`row` with the fields the report reads checked (InvalidInput naming the row and field)
-    and non-finite metrics as None."""
-    def bad(field: str, why: str) -> InvalidInput:
-        name = f" ({row['id']})" if isinstance(row, dict) and isinstance(row.get("id"), str) \
-            else ""
-        return InvalidInput(f"{path}: row {number}{name}: {field} {why}; delete or fix that row "
-                            "(its episode reruns with `coorgrasp bench`)")
-
-    if not isinstance(row, dict):
-        raise bad("the row", f"is a JSON {type(row).__name__}, not an object")
-    for field in _TEXT_FIELDS:
-        if not isinstance(row.get(field), str) or not row[field]:
-            raise bad(f"field {field!r}", f"is {row.get(field)!r}, not a non-empty string")
-    if row.get("status") not in STATUSES:
-        raise bad("field 'status'", f"is {row.get('status')!r}, not one of {', '.join(STATUSES)}")
-    for field in _NUMBER_FIELDS:
-        if not _is_number(row.get(field)) or not math.isfinite(row[field]):
-            raise bad(f"field {field!r}", f"is {row.get(field)!r}, not a finite number")
-    if isinstance(row.get("direction"), bool) or not isinstance(row.get("direction"), int):
-        raise bad("field 'direction'", f"is {row.get('direction')!r}, not an integer")
-    out = dict(row)
-    for field in _OPTIONAL_NUMBERS:
-        value = row.get(field)
-        if value is not None and not _is_number(value):
-            raise bad(f"field {field!r}", f"is {value!r}, not a number or null")
-        if value is not None and not math.isfinite(value):
-            out[field] = None
-    for field in _OPTIONAL_TEXT:
-        if row.get(field) is not None and not isinstance(row[field], str):
-            raise bad(f"field {field!r}", f"is {row[field]!r}, not a string or null")
-    if row.get("worker_pid") is not None and not isinstance(row["worker_pid"], int | str):
-        raise bad("field 'worker_pid'", f"is {row['worker_pid']!r}, not an integer or null")
-    return out
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def load_manifest(path: pathlib.Path) -> dict:
