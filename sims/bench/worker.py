@@ -28,6 +28,7 @@ from coorgrasp_drake.sims.bench.data_on_worker import (
     driver_environment,
     local_plan,
 )
+from coorgrasp_drake.sims.bench.provenance import row_provenance
 from coorgrasp_drake.sims.bench.spec import BenchConfig, base_scenario
 from coorgrasp_drake.sims.bench.store import json_safe
 from coorgrasp_drake.sims.episode import run_episode
@@ -97,15 +98,13 @@ def bench_row(task: dict, result: EpisodeResult, worker_s: float) -> dict:
     """The JSONL row: EpisodeResult.row() plus id, hash, grasp label, object, worker data and
     provenance (this process's commit, dirty flag, package and engine version, fp_env; the
     manifest run `run_id` that asked for it)."""
-    from coorgrasp_drake.sims.bench.provenance import row_provenance  # once per process
-
     row = {"id": task["id"], "config_hash": task["config_hash"],
            "settings_hash": task["settings_hash"], "grasp": task["grasp"],
            "object": task["plan"].get("object", {}).get("name", "")}
     row.update(result.row())
     provenance = row_provenance(task["engine"])
-    row["engine_version"] = row.get("engine_version") or provenance.pop("engine_version")
-    provenance.pop("engine_version", None)
+    installed = provenance.pop("engine_version")
+    row["engine_version"] = row.get("engine_version") or installed
     row.update(
         worker_s=worker_s,
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,  # Linux: KiB
